@@ -4,8 +4,9 @@ For each limb, 8 random initial postures (uniform in the joint-motion table's ``
 seed) are simulated for 2.0 s with plain MuJoCo C (``mj_step`` loop, float64, one ``MjData``), under
 two excitation patterns: a fixed random constant excitation per muscle in [0, 0.3] and zero
 excitation (passive, under gravity). The reference is ``dt = 0.0005 s`` with the Euler integrator
-(the models' default); each candidate ``dt`` (and integrator) is compared with it on the five free
-joint angles (model convention, degrees) sampled every 0.01 s. A run *diverged* when its state went
+(the models' default; ``--ref-integrator rk4`` for a more accurate one); each candidate ``dt`` (and
+integrator) is compared with it on the five free joint angles (model convention, degrees) sampled
+every 0.01 s. A run *diverged* when its state went
 non-finite or MuJoCo raised an instability warning (``d.warning[mjWARN_BADQACC/BADQPOS/BADQVEL]``,
 after which MuJoCo silently resets the data).
 
@@ -44,7 +45,11 @@ INTEGRATORS = {
     "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
     "rk4": mujoco.mjtIntegrator.mjINT_RK4,
 }
-UNSTABLE = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)
+UNSTABLE = (
+    mujoco.mjtWarning.mjWARN_BADQACC,
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+)
 SAMPLE_DT = 0.01
 
 
@@ -64,7 +69,9 @@ def machine() -> str:
     return f"{name}, {os.cpu_count()} cores"
 
 
-def simulate(model: mujoco.MjModel, qpos0: np.ndarray, ctrl: np.ndarray, free_qadr: np.ndarray, duration: float):
+def simulate(
+    model: mujoco.MjModel, qpos0: np.ndarray, ctrl: np.ndarray, free_qadr: np.ndarray, duration: float
+):
     """Plain ``mj_step`` loop from rest at ``qpos0``; returns (free angles (T, 5) deg, diverged, warnings)."""
     dt = model.opt.timestep
     every = round(SAMPLE_DT / dt)
@@ -79,8 +86,11 @@ def simulate(model: mujoco.MjModel, qpos0: np.ndarray, ctrl: np.ndarray, free_qa
             mujoco.mj_step(model, d)
         out[k] = d.qpos[free_qadr]
         finite = finite and bool(np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)))
-    warnings = {mujoco.mjtWarning(i).name: int(d.warning[i].number) for i in range(len(d.warning))
-                if d.warning[i].number}
+    warnings = {
+        mujoco.mjtWarning(i).name: int(d.warning[i].number)
+        for i in range(len(d.warning))
+        if d.warning[i].number
+    }
     unstable = any(d.warning[int(w)].number for w in UNSTABLE)
     return np.rad2deg(out), (not finite) or unstable, warnings
 
@@ -95,9 +105,17 @@ def model_for(limb: str, dt: float, integrator: str) -> tuple[mujoco.MjModel, ob
     return m, L
 
 
-def run_limb(limb: str, dts: list[float], integrators: list[str], n_postures: int, seed: int, duration: float,
-             ref_dt: float):
-    """Error rows for one limb: one per (integrator, dt), all against Euler at ``ref_dt``."""
+def run_limb(
+    limb: str,
+    dts: list[float],
+    integrators: list[str],
+    n_postures: int,
+    seed: int,
+    duration: float,
+    ref_dt: float,
+    ref_integrator: str = "euler",
+):
+    """Error rows for one limb: one per (integrator, dt), all against ``ref_integrator`` at ``ref_dt``."""
     L = load_limb(limb, "all", timestep=ref_dt)
     rng = np.random.default_rng(seed)
     lo, hi = L.table.sample_range[:, 0], L.table.sample_range[:, 1]
@@ -112,15 +130,15 @@ def run_limb(limb: str, dts: list[float], integrators: list[str], n_postures: in
         res = [simulate(m, qpos[p], c, L.free_qadr, duration) for p, _, c in runs]
         return res, time.perf_counter() - t0
 
-    ref_model, _ = model_for(limb, ref_dt, "euler")
+    ref_model, _ = model_for(limb, ref_dt, ref_integrator)
     ref, ref_s = trajectories(ref_model)
     if any(r[1] for r in ref):
         print(f"WARNING: the {limb} reference run diverged: {[r[2] for r in ref if r[1]]}", file=sys.stderr)
     rows = []
     configs = [(integ, dt) for integ in integrators for dt in dts]
-    if "euler" not in integrators or ref_dt not in dts:
-        configs = [(i, dt) for i, dt in configs if not (i == "euler" and dt == ref_dt)]
-    configs += [(i, ref_dt) for i in integrators if i != "euler"]  # integrator agreement at the fine step
+    configs = [(i, dt) for i, dt in configs if dt != ref_dt]
+    # Agreement of the other integrators (and of the models' Euler) with the reference at the fine step.
+    configs += [(i, ref_dt) for i in dict.fromkeys(["euler", *integrators]) if i != ref_integrator]
     for integ, dt in configs:
         m, _ = model_for(limb, dt, integ)
         res, secs = trajectories(m)
@@ -129,32 +147,50 @@ def run_limb(limb: str, dts: list[float], integrators: list[str], n_postures: in
         per_run_max = err.reshape(len(runs), -1).max(axis=1)
         worst = int(np.argmax(per_run_max))
         worst_joint = L.codes[int(np.argmax(err[worst].max(axis=0)))]
-        by_pattern = {name: float(err[[i for i, r in enumerate(runs) if r[1] == name]].max()) for name in patterns}
+        by_pattern = {
+            name: float(err[[i for i, r in enumerate(runs) if r[1] == name]].max()) for name in patterns
+        }
         diverged = [i for i, r in enumerate(res) if r[1]]
         warn = {}
         for r in res:
             for k, v in r[2].items():
                 warn[k] = warn.get(k, 0) + v
-        rows.append(dict(
-            limb=limb, integrator=integ, dt=dt, max=float(err.max()), median=float(np.median(err)),
-            p95=float(np.percentile(err, 95)), max_active=by_pattern["active"], max_passive=by_pattern["passive"],
-            worst=f"{worst_joint} (posture {runs[worst][0]}, {runs[worst][1]})", n_diverged=len(diverged),
-            n_runs=len(runs), warnings=warn, seconds=secs, ref_seconds=ref_s,
-            steps_per_s=len(runs) * round(duration / dt) / secs,
-        ))
+        rows.append(
+            dict(
+                limb=limb,
+                integrator=integ,
+                dt=dt,
+                max=float(err.max()),
+                median=float(np.median(err)),
+                p95=float(np.percentile(err, 95)),
+                max_active=by_pattern["active"],
+                max_passive=by_pattern["passive"],
+                worst=f"{worst_joint} (posture {runs[worst][0]}, {runs[worst][1]})",
+                n_diverged=len(diverged),
+                n_runs=len(runs),
+                warnings=warn,
+                seconds=secs,
+                ref_seconds=ref_s,
+                steps_per_s=len(runs) * round(duration / dt) / secs,
+            )
+        )
     return rows
 
 
 def markdown(rows, tol: float) -> str:
-    head = ("| limb | integrator | dt (s) | max err (deg) | median err (deg) | p95 (deg) | max active / passive (deg) "
-            "| worst run | diverged | MuJoCo warnings | pass (< {tol}°) |").replace("{tol}", f"{tol:g}")
+    head = (
+        "| limb | integrator | dt (s) | max err (deg) | median err (deg) | p95 (deg) "
+        "| max active / passive (deg) "
+        "| worst run | diverged | MuJoCo warnings | pass (< {tol}°) |"
+    ).replace("{tol}", f"{tol:g}")
     lines = [head, "|" + "---|" * 11]
     for r in rows:
         ok = r["max"] < tol and r["n_diverged"] == 0
         warn = ", ".join(f"{k.removeprefix('mjWARN_')}×{v}" for k, v in r["warnings"].items()) or "none"
         lines.append(
-            f"| {r['limb']} | {r['integrator']} | {r['dt']:g} | {r['max']:.3f} | {r['median']:.4f} | {r['p95']:.3f} "
-            f"| {r['max_active']:.3f} / {r['max_passive']:.3f} | {r['worst']} | {r['n_diverged']}/{r['n_runs']} "
+            f"| {r['limb']} | {r['integrator']} | {r['dt']:g} | {r['max']:.3f} | {r['median']:.4f} "
+            f"| {r['p95']:.3f} | {r['max_active']:.3f} / {r['max_passive']:.3f} | {r['worst']} "
+            f"| {r['n_diverged']}/{r['n_runs']} "
             f"| {warn} | {'yes' if ok else 'no'} |"
         )
     return "\n".join(lines)
@@ -165,9 +201,18 @@ def recommend(rows, tol: float, ref_dt: float) -> dict[str, float | None]:
     out = {}
     for integ in dict.fromkeys(r["integrator"] for r in rows):
         dts = sorted({r["dt"] for r in rows if r["integrator"] == integ and r["dt"] > ref_dt}, reverse=True)
-        out[integ] = next((dt for dt in dts if all(
-            r["max"] < tol and r["n_diverged"] == 0 for r in rows if r["integrator"] == integ and r["dt"] == dt)),
-            None)
+        out[integ] = next(
+            (
+                dt
+                for dt in dts
+                if all(
+                    r["max"] < tol and r["n_diverged"] == 0
+                    for r in rows
+                    if r["integrator"] == integ and r["dt"] == dt
+                )
+            ),
+            None,
+        )
     return out
 
 
@@ -175,39 +220,59 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--limbs", nargs="+", default=["right_arm", "right_leg"])
     ap.add_argument("--dts", nargs="+", type=float, default=[0.002, 0.005, 0.01])
-    ap.add_argument("--integrators", nargs="+", default=["euler", "implicitfast"], choices=list(INTEGRATORS))
+    ap.add_argument(
+        "--integrators", nargs="+", default=["euler", "implicitfast", "rk4"], choices=list(INTEGRATORS)
+    )
     ap.add_argument("--ref-dt", type=float, default=0.0005)
+    ap.add_argument("--ref-integrator", default="euler", choices=list(INTEGRATORS))
     ap.add_argument("--postures", type=int, default=8)
     ap.add_argument("--duration", type=float, default=2.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--tol", type=float, default=0.5, help="max abs joint-angle error allowed, degrees")
-    ap.add_argument("--append-results", type=Path, default=None, help="append the section to this Markdown file")
+    ap.add_argument(
+        "--append-results", type=Path, default=None, help="append the section to this Markdown file"
+    )
     args = ap.parse_args(argv)
 
     rows = []
     for limb in args.limbs:
-        rows += run_limb(limb, args.dts, args.integrators, args.postures, args.seed, args.duration, args.ref_dt)
+        rows += run_limb(
+            limb,
+            args.dts,
+            args.integrators,
+            args.postures,
+            args.seed,
+            args.duration,
+            args.ref_dt,
+            args.ref_integrator,
+        )
     table = markdown(rows, args.tol)
     rec = recommend(rows, args.tol, args.ref_dt)
-    rec_txt = "; ".join(f"{k}: {'%g s' % v if v else 'none passes'}" for k, v in rec.items())
-    speed = "; ".join(f"{r['limb']} {r['integrator']} dt={r['dt']:g}: {r['steps_per_s']:,.0f}"
-                      for r in rows if r["dt"] == min(args.dts))
+    rec_txt = "; ".join(f"{k}: {f'{v:g} s' if v else 'none passes'}" for k, v in rec.items())
+    speed = "; ".join(
+        f"{r['limb']} {r['integrator']} dt={r['dt']:g}: {r['steps_per_s']:,.0f}"
+        for r in rows
+        if r["dt"] == min(args.dts)
+    )
     cmd = "python " + " ".join(["benchmarks/substep.py", *(argv if argv is not None else sys.argv[1:])])
-    section = "\n".join([
-        "## Physics substep (benchmarks/substep.py)",
-        "",
-        f"- Command: `{cmd}`",
-        f"- Machine: {machine()}; MuJoCo {mujoco.__version__}; date {datetime.date.today().isoformat()}",
-        f"- {args.postures} postures (uniform in sample_range, seed {args.seed}) × 2 excitations (constant "
-        f"U[0, 0.3] per muscle, and zero = passive), {args.duration:g} s, errors of the 5 free joint angles "
-        f"(model convention, deg) every 0.01 s against Euler at dt = {args.ref_dt:g} s.",
-        "",
-        table,
-        "",
-        f"Largest dt with max error < {args.tol:g}° and no divergence on every limb — {rec_txt}.",
-        f"(Bare mj_step steps/s at the smallest candidate dt: {speed}.)",
-        "",
-    ])
+    section = "\n".join(
+        [
+            "## Physics substep (benchmarks/substep.py)",
+            "",
+            f"- Command: `{cmd}`",
+            f"- Machine: {machine()}; MuJoCo {mujoco.__version__}; date {datetime.date.today().isoformat()}",
+            f"- {args.postures} postures (uniform in sample_range, seed {args.seed}) × 2 excitations "
+            f"(constant U[0, 0.3] per muscle, and zero = passive), {args.duration:g} s, errors of the 5 free "
+            "joint angles "
+            f"(model convention, deg) every 0.01 s against {args.ref_integrator} at dt = {args.ref_dt:g} s.",
+            "",
+            table,
+            "",
+            f"Largest dt with max error < {args.tol:g}° and no divergence on every limb — {rec_txt}.",
+            f"(Bare mj_step steps/s at the smallest candidate dt: {speed}.)",
+            "",
+        ]
+    )
     print(section)
     if args.append_results:
         with open(args.append_results, "a") as f:
