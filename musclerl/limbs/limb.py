@@ -83,14 +83,17 @@ class Limb:
         """
         p = np.atleast_2d(np.asarray(paper_deg, np.float64))
         if p.shape[-1] != self.n_joints:
-            raise LimbConfigError(f"{self.name}: a posture needs {self.n_joints} angles {list(self.codes)}, got {p.shape[-1]}")
+            raise LimbConfigError(
+                f"{self.name}: a posture needs {self.n_joints} angles {list(self.codes)}, got {p.shape[-1]}"
+            )
         lo = np.minimum(self.table.paper_range[:, 0], self.table.sample_range[:, 0])
         hi = np.maximum(self.table.paper_range[:, 1], self.table.sample_range[:, 1])
         for j, code in enumerate(self.codes):
             bad = ~np.isfinite(p[:, j]) | (p[:, j] < lo[j] - 1e-9) | (p[:, j] > hi[j] + 1e-9)
             if bad.any():
                 raise LimbConfigError(
-                    f"{self.name}: {code} = {p[bad, j][0]:g} deg is outside [{lo[j]:g}, {hi[j]:g}] deg (paper convention)"
+                    f"{self.name}: {code} = {p[bad, j][0]:g} deg is outside [{lo[j]:g}, {hi[j]:g}] deg"
+                    " (paper convention)"
                 )
         return p
 

@@ -66,7 +66,10 @@ class NativeBackend:
         return self._roll
 
     def _host_step(self, qpos, qvel, act, time, ctrl, nstep):
-        lead = qpos.shape[:-1]
+        # Under vmap (expand_dims) unbatched arguments arrive with size-1 axes: broadcast them.
+        lead = np.broadcast_shapes(qpos.shape[:-1], qvel.shape[:-1], act.shape[:-1], time.shape, ctrl.shape[:-1])
+        qpos, qvel, act, ctrl = (np.broadcast_to(x, lead + x.shape[-1:]) for x in (qpos, qvel, act, ctrl))
+        time = np.broadcast_to(time, lead)
         b = int(np.prod(lead)) if lead else 1
         x0 = np.tile(self._template, (b, 1))
         x0[:, self._i_time] = np.asarray(time, np.float64).reshape(b)
