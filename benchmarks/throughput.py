@@ -4,15 +4,14 @@ For each limb, backend and batch size B, a ``jax.jit``-ed ``lax.scan`` over ``--
 of ``backend.step`` (constant random excitation, random initial postures) is compiled once (the
 compile time is reported; with the persistent compilation cache on, a second run hits the cache)
 and run ``--repeats`` times (``block_until_ready``). Throughput is counted in *useful* physics
-steps: ``B * steps * n_substeps / seconds`` (the native backend's extra sensor step per control step
-is overhead, not counted). In the same run, interleaved with every timed repeat, a bare
+steps: ``B * steps * n_substeps / seconds``. In the same run, interleaved with every timed repeat, a bare
 single-thread ``mj_step`` loop (one ``MjData``, ctrl set, same compiled model) runs the same number
 of physics steps as one batch-1 scan; the reported ratio is median(backend) / median(bare).
 
 Target: native at B = 64 >= 1.6x the bare loop (a 2-core machine allows at most 2x).
 
-``--profile`` additionally splits the native host callback into its parts (rollout alone, with and
-without the extra sensor step, chunk sizes, state packing) to show where the time goes.
+``--profile`` additionally times one native control step in the host function alone and inside the
+jitted scan, which isolates the ``pure_callback`` boundary's cost.
 
 Run::
 
@@ -160,94 +159,29 @@ def _median_time(fn, repeats: int) -> float:
 
 
 def profile_native(L, batch: int, calls: int, repeats: int) -> list[tuple[str, float]]:
-    """Seconds per control step (one host call) of the native callback and of its parts, batch ``batch``."""
-    from mujoco import rollout as mjr
-
-    from musclerl.physics.native import NativeBackend
-
-    be = NativeBackend(L.model)
-    n = be.n_substeps
+    """Split one native control step at ``batch``: host function alone vs inside a jitted scan (s)."""
+    be = make_backend(L, "native")
     qpos, ctrl = inputs(L, batch)
-    qvel = np.zeros((batch, L.model.nv), np.float32)
-    act = np.zeros((batch, L.model.na), np.float32)
-    t = np.zeros(batch, np.float32)
-    be._pool()
-    x0 = np.tile(be._template, (batch, 1))
-    x0[:, be._i_qpos] = qpos
-    u1 = np.broadcast_to(ctrl.astype(np.float64)[:, None], (batch, n + 1, L.n_muscles))
-    un = np.broadcast_to(ctrl.astype(np.float64)[:, None], (batch, n, L.n_muscles))
-    m, datas = be.model, be._datas
+    st = be.init(jnp.asarray(qpos))
+    state = [np.asarray(x) for x in (st.qpos, st.qvel, st.act, st.time)]
+    u = np.asarray(ctrl, np.float32)
 
-    def per_call(fn):
-        return _median_time(lambda: [fn() for _ in range(calls)], repeats) / calls
+    def host():
+        nonlocal state
+        q, v, a, _, t = be._host(*state, u, advance=True)
+        state = [q, v, a, t]
 
-    rows = [
-        (
-            "_host_step (whole callback, nstep = n_substeps + 1)",
-            per_call(lambda: be._host_step(qpos, qvel, act, t, ctrl, nstep=n + 1)),
-        )
+    @jax.jit
+    def scan(st):
+        return jax.lax.scan(lambda s, _: (be.step(s, jnp.asarray(u)), None), st, None, length=calls)[0]
+
+    jax.block_until_ready(scan(st))
+    t_host = _median_time(lambda: [host() for _ in range(calls)], repeats) / calls
+    t_scan = _median_time(lambda: jax.block_until_ready(scan(st)), repeats) / calls
+    return [
+        ("host function alone (n_substeps physics steps per env, thread pool)", t_host),
+        ("inside a jitted lax.scan (adds the pure_callback boundary)", t_scan),
     ]
-    rows.append(
-        (
-            "rollout alone, nstep = n_substeps + 1",
-            per_call(lambda: be._roll.rollout(m, datas, x0, u1, nstep=n + 1)),
-        )
-    )
-    rows.append(
-        (
-            "rollout alone, nstep = n_substeps (no extra sensor step)",
-            per_call(lambda: be._roll.rollout(m, datas, x0, un, nstep=n)),
-        )
-    )
-    st_buf = np.empty((batch, n + 1, x0.shape[1]))
-    se_buf = np.empty((batch, n + 1, L.model.nsensordata))
-    rows.append(
-        (
-            "rollout, nstep = n+1, skip_checks + preallocated outputs",
-            per_call(
-                lambda: be._roll.rollout(
-                    [m] * batch,
-                    datas,
-                    x0,
-                    np.ascontiguousarray(u1),
-                    nstep=n + 1,
-                    skip_checks=True,
-                    state=st_buf,
-                    sensordata=se_buf,
-                )
-            ),
-        )
-    )
-    for cs in (1, max(1, batch // be.nthread)):
-        rows.append(
-            (
-                f"rollout, nstep = n+1, chunk_size={cs}",
-                per_call(lambda cs=cs: be._roll.rollout(m, datas, x0, u1, nstep=n + 1, chunk_size=cs)),
-            )
-        )
-    single = mjr.Rollout(nthread=0)
-    rows.append(
-        (
-            "rollout, nstep = n+1, nthread=0 (calling thread only)",
-            per_call(lambda: single.rollout(m, datas[0], x0, u1, nstep=n + 1)),
-        )
-    )
-    d = datas[0]
-
-    def lengths_only():  # the musculotendon lengths at the final states, without a physics step
-        for i in range(batch):
-            mujoco.mj_setState(m, d, x0[i], mujoco.mjtState.mjSTATE_FULLPHYSICS)
-            mujoco.mj_kinematics(m, d)
-            mujoco.mj_comPos(m, d)
-            mujoco.mj_tendon(m, d)
-            mujoco.mj_transmission(m, d)
-
-    rows.append(("lengths via kinematics/comPos/tendon/transmission, 1 thread", per_call(lengths_only)))
-    one = Bare(L.model, qpos[0], ctrl[0])
-    rows.append(
-        ("bare mj_step x batch x n_substeps, 1 thread", _median_time(lambda: one.run(batch * n), repeats))
-    )
-    return rows
 
 
 def markdown(rows) -> str:
