@@ -50,9 +50,19 @@ class Args:
     seed: int = 0
     """Master PRNG seed; condition i, learner s uses fold_in(seed, i) split into seeds."""
     out: Path = Path("runs/table2")
-    """Run directory (must be new or hold a run with the same config)."""
+    """Run directory (must be new, or hold this run's checkpoints with --resume)."""
     overwrite: bool = False
     """Replace an existing run directory."""
+    resume: bool = False
+    """Continue the run in --out from its newest checkpoint (same configuration required)."""
+    checkpoint_every: int = 50
+    """Trials between checkpoints (orbax, atomic) under <out>/checkpoints."""
+
+    def run_config(self) -> dict:
+        """The arguments that determine the results (what a checkpoint must match)."""
+        skip = {"out", "overwrite", "resume", "checkpoint_every"}
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()
+                if k not in skip}
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad argument (before anything compiles)."""
@@ -69,13 +79,19 @@ class Args:
         check("algorithms", self.algorithms, ALGORITHMS)
         check("fcms", self.fcms, FCMS)
         check("ml_variants", self.ml_variants, ("printed", "reflex"))
-        for name in ("seeds", "trials", "envs_per_learner"):
+        for name in ("seeds", "trials", "envs_per_learner", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
         if self.backend not in BACKENDS:
             raise ValueError(f"--backend: unknown value {self.backend!r}; known: {list(BACKENDS)}")
-        if self.out.exists() and any(self.out.iterdir()) and not self.overwrite:
-            raise ValueError(f"--out: {self.out} already holds a run; pass --overwrite or choose another directory")
+        if self.resume and self.overwrite:
+            raise ValueError("--resume and --overwrite conflict: resuming keeps the run directory")
+        if self.resume and not (self.out / "checkpoints").exists():
+            raise ValueError(f"--resume: {self.out} holds no checkpoints")
+        if self.out.exists() and not self.out.is_dir():
+            raise ValueError(f"--out: {self.out} is not a directory")
+        if self.out.exists() and any(self.out.iterdir()) and not (self.overwrite or self.resume):
+            raise ValueError(f"--out: {self.out} already holds a run; pass --resume, --overwrite or another directory")
 
 
 def _versions() -> dict:
@@ -130,10 +146,16 @@ def write_results(args: Args, groups, results, wall: float) -> None:
         lines.append(f"| {limb} | {alg} | {fcm} | {var} | " + " | ".join(cells) + " |")
     lines += ["", f"Wall time {wall:.0f} s, backend {args.backend}, {args.trials} trials."]
     (out / "table2.md").write_text("\n".join(lines) + "\n")
+    hist = {}
+    for g in groups:
+        h = results[f"{g.limb}/{g.algorithm}"][1]
+        key = f"{g.limb}__{g.algorithm}"
+        hist[f"{key}__angle"], hist[f"{key}__u"] = h.angle, h.u
+    np.savez_compressed(out / "histories.npz", **hist, trials=np.array([t for t in REPORTED if t <= args.trials]))
 
 
 def main(argv=None) -> int:
-    """Parse arguments, validate them, run the sweep and write the run directory."""
+    """Parse arguments, validate them, run the sweep (with checkpoints) and write the run directory."""
     import tyro
 
     args = tyro.cli(Args, args=argv)
@@ -145,19 +167,46 @@ def main(argv=None) -> int:
     from .jaxsetup import enable_compilation_cache
 
     enable_compilation_cache()
+    import shutil
+
     import jax
+    import numpy as np
 
-    from .sweep import build_groups, make_sweep, to_numpy
+    from . import checkpoint
+    from .sweep import Sweep, build_groups, to_numpy
 
+    if args.overwrite and args.out.exists():
+        shutil.rmtree(args.out)
     t0 = time.monotonic()
     groups = build_groups(args.limbs, args.algorithms, args.fcms, args.ml_variants, args.backend,
                           args.envs_per_learner)
-    sweep = make_sweep(groups, args.trials, args.seeds)
+    sweep = Sweep(groups, args.trials, args.seeds, args.seed)
     n_cond = sum(len(g.conditions) for g in groups)
     print(f"musclerl: {len(groups)} groups, {n_cond} conditions x {args.seeds} seeds x {args.trials} trials",
           flush=True)
-    results = to_numpy(jax.block_until_ready(sweep(jax.random.PRNGKey(args.seed))))
+    carry = sweep.init()
+    shapes = jax.eval_shape(lambda c: sweep._run(c, 0, args.trials)[1], carry)
+    logs = jax.tree.map(lambda s: np.zeros(s.shape, s.dtype), shapes)
+    done, ckpt_dir, config = 0, args.out / "checkpoints", args.run_config()
+    if args.resume:
+        try:
+            done, carry, logs = checkpoint.restore(ckpt_dir, carry, logs, config)
+        except checkpoint.CheckpointError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        logs = to_numpy(logs)
+        print(f"resuming after trial {done}", flush=True)
+    while done < args.trials:
+        n = min(args.checkpoint_every, args.trials - done)
+        carry, chunk = sweep.run(carry, done, n)
+        chunk = to_numpy(chunk)
+        for name in logs:
+            for field in ("final_angle", "stabilized", "stabilized_strict", "ret", "nan_resets"):
+                getattr(logs[name], field)[:, :, done:done + n] = getattr(chunk[name], field)
+        done += n
+        checkpoint.save(ckpt_dir, done, carry, logs, config)
     wall = time.monotonic() - t0
+    results = {name: (logs[name], to_numpy(carry[name].hist)) for name in logs}
     write_results(args, groups, results, wall)
     print((args.out / "table2.md").read_text())
     print(f"wrote {args.out}/ in {wall:.0f} s")

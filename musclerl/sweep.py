@@ -42,11 +42,13 @@ def make_agent(algorithm: str, env: PostureEnv, reward_dt: bool = False) -> Agen
 
 def build_groups(limbs, algorithms, fcms, ml_variants, backend="auto", envs_per_learner=1, muscles="paper",
                  ja_sign=1.0, reward_dt=False) -> list[Group]:
-    """Environments, agents and stacked FCM params for every (limb, algorithm) pair."""
+    """Environments, agents and stacked FCM params for every (limb, algorithm) pair.
+
+    Each group gets its own physics backend (the native backend keeps per-environment host state).
+    """
     groups = []
     for limb_name in limbs:
         limb = load_limb(limb_name, muscles)
-        env = PostureEnv(limb, make_backend(limb, backend), n_envs=envs_per_learner)
         coef, _ = ja_matrix(limb_name, limb.muscles, limb.codes)
         conds, fcm_params = [], []
         for f in fcms:
@@ -54,31 +56,54 @@ def build_groups(limbs, algorithms, fcms, ml_variants, backend="auto", envs_per_
                 conds.append((f, v))
                 fcm_params.append(make_fcm(f, limb.n_muscles, limb.n_joints, ml_variant=v if f == "ml" else "printed",
                                            ja_coef=coef, ja_sign=ja_sign))
-        params = jax.vmap(env.default_params)(stack_fcms(*fcm_params))
         for alg in algorithms:
+            env = PostureEnv(limb, make_backend(limb, backend), n_envs=envs_per_learner)
+            params = jax.vmap(env.default_params)(stack_fcms(*fcm_params))
             groups.append(Group(limb_name, alg, env, make_agent(alg, env, reward_dt), tuple(conds), params))
     return groups
 
 
-def make_sweep(groups: list[Group], n_trials: int, n_seeds: int, progress: bool = True):
-    """One jitted function ``sweep(key) -> {(limb, alg): (TrialLog, History)}`` over all groups."""
-    fns = []
-    for g in groups:
-        prog = Progress(f"{g.limb}/{g.algorithm}", n_trials, n_seeds * len(g.conditions)) if progress else None
-        train = make_train(g.env, g.agent, n_trials, progress=prog)
-        over_seeds = jax.vmap(train, in_axes=(0, None))
-        fns.append(jax.vmap(over_seeds, in_axes=(None, 0)))
+class Sweep:
+    """Every group's learners (conditions x seeds, vmapped) advanced together by one jitted function.
 
-    @jax.jit
-    def sweep(key):
+    ``init() -> carry`` and ``run(carry, t0, n) -> (carry, logs)`` where ``carry``/``logs`` are dicts keyed
+    ``"limb/algorithm"``; logs have axes (condition, seed, trial, env, ...). Learner s of every condition
+    in a group uses the same key (paired design: the same initial postures across FCMs); group i uses
+    ``fold_in(PRNGKey(seed), i)`` split into ``n_seeds`` keys.
+    """
+
+    def __init__(self, groups: list[Group], n_trials: int, n_seeds: int, seed: int = 0, progress: bool = True):
+        self.groups, self.n_trials, self.n_seeds, self.seed = groups, n_trials, n_seeds, seed
+        self.names = [f"{g.limb}/{g.algorithm}" for g in groups]
+        self.fns = [
+            make_train(g.env, g.agent, n_trials, progress=Progress(n, n_trials) if progress else None)
+            for g, n in zip(groups, self.names, strict=True)
+        ]
+        self.trace_count = 0
+        self.init = jax.jit(self._init)
+        self.run = jax.jit(self._run, static_argnums=2)
+
+    def keys(self, i: int):
+        """The (n_seeds,) learner keys of group ``i``."""
+        return jax.random.split(jax.random.fold_in(jax.random.PRNGKey(self.seed), i), self.n_seeds)
+
+    def _init(self):
         out = {}
-        for i, (g, fn) in enumerate(zip(groups, fns, strict=True)):
-            keys = jax.random.split(jax.random.fold_in(key, i), n_seeds)
-            _, logs, hist = fn(keys, g.params)
-            out[f"{g.limb}/{g.algorithm}"] = (logs, hist)
+        for i, (g, fn, name) in enumerate(zip(self.groups, self.fns, self.names, strict=True)):
+            init = jax.vmap(jax.vmap(fn.init, in_axes=(0, None)), in_axes=(None, 0))
+            out[name] = init(self.keys(i), g.params)
         return out
 
-    return sweep
+    def _run(self, carry, t0, n: int):
+        self.trace_count += 1
+        new, logs = {}, {}
+        for i, (g, fn, name) in enumerate(zip(self.groups, self.fns, self.names, strict=True)):
+            def run_n(c, k, p, t, fn=fn):
+                return fn.run(c, k, p, t, n)
+
+            run = jax.vmap(jax.vmap(run_n, in_axes=(0, 0, None, None)), in_axes=(0, None, 0, None))
+            new[name], logs[name] = run(carry[name], self.keys(i), g.params, t0)
+        return new, logs
 
 
 def to_numpy(tree):

@@ -61,17 +61,42 @@ class AgentSpec:
         return self.module.update(self.config, state, obs, action, aux, reward, next_obs, done)
 
 
+@struct.dataclass
+class Carry:
+    """What a run carries from trial to trial: the learner and the kept time histories."""
+
+    agent: Any
+    hist: History
+
+
+@dataclass(frozen=True)
+class TrainFns:
+    """``init(key, params) -> Carry`` and ``run(carry, key, params, t0, n) -> (Carry, TrialLog)``.
+
+    ``run`` executes trials ``t0 .. t0+n-1`` (0-based; ``n`` static). Trial ``t`` draws its randomness
+    from ``fold_in(key, t)``, so a run split into chunks (checkpoints, resume) gives exactly the
+    same results as one uninterrupted run.
+    """
+
+    init: Callable
+    run: Callable
+
+    def train(self, key, params, n_trials: int):
+        """The whole run in one call: ``(Carry, TrialLog)``."""
+        return self.run(self.init(key, params), key, params, 0, n_trials)
+
+
 def make_train(
     env: PostureEnv,
     agent: AgentSpec,
     n_trials: int,
     history_trials: Sequence[int] = HISTORY_TRIALS,
     progress: Callable[[Any], None] | None = None,
-):
-    """Build ``train(key, params) -> (agent_state, TrialLog, History)`` for one learner.
+) -> TrainFns:
+    """Build the training functions for one learner (vmap them over seeds and conditions).
 
-    ``key`` is one PRNG key, ``params`` one ``EnvParams``; vmap the result over seeds and conditions.
-    ``progress(trial_index)`` (host function) is called after every trial from inside the graph.
+    ``progress(trial_index)`` (a host function) is called after every trial from inside the graph;
+    under ``vmap`` it receives the batch of indices.
     """
     hist_idx = jnp.asarray([t - 1 for t in history_trials if t <= n_trials] or [0], jnp.int32)
     n_hist = int(hist_idx.shape[0])
@@ -101,56 +126,56 @@ def make_train(
         )
         return agent_state, log, angle, u
 
-    def train(key: jax.Array, params: EnvParams):
-        k_init, k_trials = jax.random.split(key)
-        agent_state = agent.init(k_init, env.n_envs)
-        hist0 = History(
-            angle=jnp.zeros((n_hist, steps, env.n_envs, env.n_joints)),
-            u=jnp.zeros((n_hist, steps, env.n_envs, env.n_muscles)),
+    def init(key: jax.Array, params: EnvParams) -> Carry:
+        del params
+        return Carry(
+            agent=agent.init(jax.random.fold_in(key, 2**31 - 1), env.n_envs),  # disjoint from trial keys
+            hist=History(
+                angle=jnp.zeros((n_hist, steps, env.n_envs, env.n_joints)),
+                u=jnp.zeros((n_hist, steps, env.n_envs, env.n_muscles)),
+            ),
         )
 
-        def trial(carry, inp):
-            agent_state, hist = carry
-            t, k = inp
-            agent_state, log, angle, u = run_trial(params, agent_state, k)
+    def run(carry: Carry, key: jax.Array, params: EnvParams, t0, n: int):
+        def trial(c: Carry, t):
+            agent_state, log, angle, u = run_trial(params, c.agent, jax.random.fold_in(key, t))
             hit = hist_idx == t
-            slot = jnp.argmax(hit)
-            keep = jnp.any(hit)
+            slot, keep = jnp.argmax(hit), jnp.any(hit)
             hist = History(
-                angle=hist.angle.at[slot].set(jnp.where(keep, angle, hist.angle[slot])),
-                u=hist.u.at[slot].set(jnp.where(keep, u, hist.u[slot])),
+                angle=c.hist.angle.at[slot].set(jnp.where(keep, angle, c.hist.angle[slot])),
+                u=c.hist.u.at[slot].set(jnp.where(keep, u, c.hist.u[slot])),
             )
             if progress is not None:
                 jax.debug.callback(progress, t)
-            return (agent_state, hist), log
+            return Carry(agent=agent_state, hist=hist), log
 
-        trials = (jnp.arange(n_trials, dtype=jnp.int32), jax.random.split(k_trials, n_trials))
-        (agent_state, hist), logs = jax.lax.scan(trial, (agent_state, hist0), trials)
-        return agent_state, logs, hist
+        return jax.lax.scan(trial, carry, t0 + jnp.arange(n, dtype=jnp.int32))
 
-    return train
+    return TrainFns(init=init, run=run)
 
 
 class Progress:
     """Host-side progress printer: trials done for a named group, elapsed time and ETA.
 
-    Called once per trial per vmapped learner; prints at most every ``every`` seconds.
+    Called after each trial with the trial index (or, under vmap, the batch of indices); prints at
+    most every ``every`` seconds, and when the last trial is done.
     """
 
-    def __init__(self, name: str, n_trials: int, n_learners: int, every: float = 5.0, printer=print):
-        self.name, self.n_trials, self.n_learners, self.every = name, n_trials, n_learners, every
-        self.calls, self.start, self.last, self.printer = 0, None, 0.0, printer
+    def __init__(self, name: str, n_trials: int, every: float = 5.0, printer=print):
+        self.name, self.n_trials, self.every = name, n_trials, every
+        self.start, self.first, self.last, self.printer = None, 0, 0.0, printer
 
     def __call__(self, t) -> None:
+        import numpy as np
+
         now = time.monotonic()
+        done = int(np.max(np.asarray(t))) + 1
         if self.start is None:
-            self.start = now
-        self.calls += 1
-        done = self.calls / self.n_learners
+            self.start, self.first = now, done - 1
         if now - self.last >= self.every or done >= self.n_trials:
             self.last = now
             elapsed = now - self.start
-            eta = elapsed / max(done, 1e-9) * (self.n_trials - done)
+            eta = elapsed / max(done - self.first, 1e-9) * (self.n_trials - done)
             self.printer(
                 f"[{self.name}] trial {int(done)}/{self.n_trials}  elapsed {elapsed:6.1f}s  eta {max(eta, 0):6.1f}s",
                 flush=True,
