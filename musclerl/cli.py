@@ -2,29 +2,14 @@
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import json
-import platform
-import subprocess
 import sys
 import time
 from dataclasses import dataclass
-from importlib import metadata
 from pathlib import Path
 
 from .limbs import LIMBS
 from .physics import BACKENDS
-
-PAPER_TABLE2 = {  # (limb, algorithm, fcm) -> stabilized joint motions at trials 1, 2, 3, 20, 300
-    ("right_arm", "ngn", "ml"): (3, 5, 5, 5, 5), ("right_arm", "ngn", "ja"): (1, 0, 1, 1, 0),
-    ("right_arm", "ngn", "none"): (0, 1, 0, 1, 1), ("right_arm", "ddpg", "ml"): (1, 1, 4, 2, 4),
-    ("right_arm", "ddpg", "ja"): (1, 0, 1, 0, 1), ("right_arm", "ddpg", "none"): (1, 0, 0, 1, 0),
-    ("right_leg", "ngn", "ml"): (3, 4, 3, 0, 4), ("right_leg", "ngn", "ja"): (2, 2, 1, 1, 2),
-    ("right_leg", "ngn", "none"): (0, 0, 0, 0, 0), ("right_leg", "ddpg", "ml"): (3, 1, 1, 0, 4),
-    ("right_leg", "ddpg", "ja"): (1, 1, 2, 1, 2), ("right_leg", "ddpg", "none"): (1, 0, 0, 0, 0),
-}
-REPORTED = (1, 2, 3, 20, 300)
 
 
 @dataclass
@@ -94,66 +79,6 @@ class Args:
             raise ValueError(f"--out: {self.out} already holds a run; pass --resume, --overwrite or another directory")
 
 
-def _versions() -> dict:
-    pk = ("jax", "jaxlib", "mujoco", "mujoco-mjx", "myo-sim", "flax", "optax", "orbax-checkpoint", "brax", "numpy")
-    out = {p: metadata.version(p) for p in pk}
-    out["python"] = platform.python_version()
-    try:
-        out["git_commit"] = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                                           cwd=Path(__file__).parent, check=False).stdout.strip() or None
-    except OSError:
-        out["git_commit"] = None
-    return out
-
-
-def write_results(args: Args, groups, results, wall: float) -> None:
-    """config.json, metrics.jsonl, table2.csv and table2.md under ``args.out``."""
-    import numpy as np
-
-    out = args.out
-    out.mkdir(parents=True, exist_ok=True)
-    cfg = {k: (str(v) if isinstance(v, Path) else v) for k, v in dataclasses.asdict(args).items()}
-    (out / "config.json").write_text(json.dumps({"args": cfg, "versions": _versions(), "wall_seconds": wall}, indent=2))
-    rows, summary = [], []
-    with open(out / "metrics.jsonl", "w") as mj:
-        for g in groups:
-            logs, _ = results[f"{g.limb}/{g.algorithm}"]
-            for c, (fcm, variant) in enumerate(g.conditions):
-                for s in range(args.seeds):
-                    for t in range(args.trials):
-                        rec = {"limb": g.limb, "algorithm": g.algorithm, "fcm": fcm, "variant": variant, "seed": s,
-                               "trial": t + 1, "stabilized": int(logs.stabilized[c, s, t, 0]),
-                               "stabilized_strict": int(logs.stabilized_strict[c, s, t, 0]),
-                               "return": float(logs.ret[c, s, t, 0]), "nan_resets": int(logs.nan_resets[c, s, t, 0]),
-                               "final_angle": np.round(logs.final_angle[c, s, t, 0], 3).tolist()}
-                        mj.write(json.dumps(rec) + "\n")
-                        if t + 1 in REPORTED:
-                            rows.append({k: rec[k] for k in ("limb", "algorithm", "fcm", "variant", "seed", "trial",
-                                                             "stabilized", "stabilized_strict", "nan_resets")})
-                st = logs.stabilized[c, :, :, 0]
-                med = [float(np.median(st[:, t - 1])) if t <= args.trials else None for t in REPORTED]
-                paper = PAPER_TABLE2.get((g.limb, "ddpg" if g.algorithm == "td3" else g.algorithm, fcm))
-                summary.append((g.limb, g.algorithm, fcm, variant, med, paper if g.algorithm != "td3" else None))
-    with open(out / "table2.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    lines = [f"# Table 2 — joint motions within ±5° at 2 s (median over {args.seeds} seeds; paper in brackets)", "",
-             "| limb | algorithm | FCM | variant | " + " | ".join(f"t{t}" for t in REPORTED) + " |",
-             "|---|---|---|---|" + "---|" * len(REPORTED)]
-    for limb, alg, fcm, var, med, paper in summary:
-        cells = [("—" if m is None else f"{m:g}") + (f" [{paper[i]}]" if paper else "") for i, m in enumerate(med)]
-        lines.append(f"| {limb} | {alg} | {fcm} | {var} | " + " | ".join(cells) + " |")
-    lines += ["", f"Wall time {wall:.0f} s, backend {args.backend}, {args.trials} trials."]
-    (out / "table2.md").write_text("\n".join(lines) + "\n")
-    hist = {}
-    for g in groups:
-        h = results[f"{g.limb}/{g.algorithm}"][1]
-        key = f"{g.limb}__{g.algorithm}"
-        hist[f"{key}__angle"], hist[f"{key}__u"] = h.angle, h.u
-    np.savez_compressed(out / "histories.npz", **hist, trials=np.array([t for t in REPORTED if t <= args.trials]))
-
-
 def main(argv=None) -> int:
     """Parse arguments, validate them, run the sweep (with checkpoints) and write the run directory."""
     import tyro
@@ -173,6 +98,7 @@ def main(argv=None) -> int:
     import numpy as np
 
     from . import checkpoint
+    from .analysis.report import write_results
     from .sweep import Sweep, build_groups, to_numpy
 
     if args.overwrite and args.out.exists():
