@@ -79,6 +79,22 @@ class Args:
             raise ValueError(f"--out: {self.out} already holds a run; pass --resume, --overwrite or another directory")
 
 
+def rebuild(args: Args):
+    """Groups, sweep and zero templates ``(carry, logs)`` for ``args`` (compiles only the init)."""
+    import jax
+    import numpy as np
+
+    from .sweep import Sweep, build_groups
+
+    groups = build_groups(args.limbs, args.algorithms, args.fcms, args.ml_variants, args.backend,
+                          args.envs_per_learner)
+    sweep = Sweep(groups, args.trials, args.seeds, args.seed)
+    carry = sweep.init()
+    shapes = jax.eval_shape(lambda c: sweep._run(c, 0, args.trials)[1], carry)
+    logs = jax.tree.map(lambda s: np.zeros(s.shape, s.dtype), shapes)
+    return groups, sweep, carry, logs
+
+
 def main(argv=None) -> int:
     """Parse arguments, validate them, run the sweep (with checkpoints) and write the run directory."""
     import tyro
@@ -94,25 +110,17 @@ def main(argv=None) -> int:
     enable_compilation_cache()
     import shutil
 
-    import jax
-    import numpy as np
-
     from . import checkpoint
     from .analysis.report import write_results
-    from .sweep import Sweep, build_groups, to_numpy
+    from .sweep import to_numpy
 
     if args.overwrite and args.out.exists():
         shutil.rmtree(args.out)
     t0 = time.monotonic()
-    groups = build_groups(args.limbs, args.algorithms, args.fcms, args.ml_variants, args.backend,
-                          args.envs_per_learner)
-    sweep = Sweep(groups, args.trials, args.seeds, args.seed)
+    groups, sweep, carry, logs = rebuild(args)
     n_cond = sum(len(g.conditions) for g in groups)
     print(f"musclerl: {len(groups)} groups, {n_cond} conditions x {args.seeds} seeds x {args.trials} trials",
           flush=True)
-    carry = sweep.init()
-    shapes = jax.eval_shape(lambda c: sweep._run(c, 0, args.trials)[1], carry)
-    logs = jax.tree.map(lambda s: np.zeros(s.shape, s.dtype), shapes)
     done, ckpt_dir, config = 0, args.out / "checkpoints", args.run_config()
     if args.resume:
         try:
@@ -131,6 +139,9 @@ def main(argv=None) -> int:
                 getattr(logs[name], field)[:, :, done:done + n] = getattr(chunk[name], field)
         done += n
         checkpoint.save(ckpt_dir, done, carry, logs, config)
+        el = time.monotonic() - t0
+        print(f"musclerl: {done}/{args.trials} trials for all groups, elapsed {el:.0f} s, checkpoint saved",
+              flush=True)
     wall = time.monotonic() - t0
     results = {name: (logs[name], to_numpy(carry[name].hist)) for name in logs}
     write_results(args, groups, results, wall)

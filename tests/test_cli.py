@@ -1,6 +1,7 @@
 """scripts/train.py end to end on a tiny run: bad input, outputs, checkpoints and resume."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -106,3 +107,15 @@ def test_sweep_is_traced_once():
     carry, b = sweep.run(carry, 1, 1)
     assert sweep.trace_count == 1
     assert a["right_arm/ngn"].stabilized.shape == (2, 1, 1, 1)  # (condition, seed, trial, env)
+
+
+def test_report_rewrites_figures_from_checkpoint(full_run):
+    import runpy
+
+    report = runpy.run_path(str(Path(__file__).resolve().parents[1] / "scripts" / "report.py"))
+    (full_run / "table2.md").unlink()
+    assert report["main"]([str(full_run)]) == 0
+    assert "| right_arm | ngn | ml | reflex |" in (full_run / "table2.md").read_text()
+    figs = {p.name for p in (full_run / "figures").iterdir()}
+    assert {"table2_heatmap.png", "learning_right_arm_ngn.png", "timehist_right_arm_ngn_ml_reflex.png"} <= figs
+    assert report["main"]([str(full_run / "nope")]) == 2
