@@ -45,11 +45,12 @@ def latest(directory: Path) -> int | None:
         return mgr.latest_step()
 
 
-def restore(directory: Path, template_carry, template_logs, config: dict):
+def restore(directory: Path, template_carry, template_logs, config: dict, defaults: dict | None = None):
     """Load the newest checkpoint into the shapes of the templates: ``(trials_done, carry, logs)``.
 
     Raises CheckpointError if there is none, if its stored config differs from ``config`` (naming the
-    differing keys), or if its files cannot be read.
+    differing keys), or if its files cannot be read. Keys absent from the stored config (options added
+    after the checkpoint was written) take their value from ``defaults``.
     """
     step = latest(directory)
     if step is None:
@@ -59,6 +60,7 @@ def restore(directory: Path, template_carry, template_logs, config: dict):
             stored = mgr.restore(step, args=ocp.args.Composite(config=ocp.args.JsonRestore()))["config"]
     except Exception as e:  # orbax raises a variety of errors on damaged files
         raise CheckpointError(f"checkpoint {directory}/{step} is unreadable: {e}") from e
+    stored = {**json.loads(json.dumps(defaults or {})), **stored}
     if stored != json.loads(json.dumps(config)):
         keys = sorted(k for k in set(stored) | set(config) if stored.get(k) != config.get(k))
         raise CheckpointError(f"checkpoint {directory}/{step} was written by a different configuration (differs in: "

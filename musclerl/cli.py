@@ -24,6 +24,10 @@ class Args:
     """Feedback control models: ml (muscle length), ja (joint angle), none."""
     ml_variants: tuple[str, ...] = ("printed", "reflex")
     """FCM-ML variants (SPEC 2): printed = sig(-500 dl + 5), reflex = sig(500 dl - 5)."""
+    ngn_layout: str = "shared_grid"
+    """ACRL-NGN centre layout: shared_grid (one 12x12 grid over all joints, SPEC literal) or per_joint."""
+    reward_dt: bool = False
+    """ACRL-NGN TD error with r*dt (Doya's discretisation) instead of the paper's printed r."""
     seeds: int = 4
     """Independent learners per condition."""
     trials: int = 300
@@ -67,6 +71,8 @@ class Args:
         for name in ("seeds", "trials", "envs_per_learner", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
+        if self.ngn_layout not in ("shared_grid", "per_joint"):
+            raise ValueError(f"--ngn-layout: unknown value {self.ngn_layout!r}; known: ['shared_grid', 'per_joint']")
         if self.backend not in BACKENDS:
             raise ValueError(f"--backend: unknown value {self.backend!r}; known: {list(BACKENDS)}")
         if self.resume and self.overwrite:
@@ -87,7 +93,7 @@ def rebuild(args: Args):
     from .sweep import Sweep, build_groups
 
     groups = build_groups(args.limbs, args.algorithms, args.fcms, args.ml_variants, args.backend,
-                          args.envs_per_learner)
+                          args.envs_per_learner, reward_dt=args.reward_dt, ngn_layout=args.ngn_layout)
     sweep = Sweep(groups, args.trials, args.seeds, args.seed)
     carry = sweep.init()
     shapes = jax.eval_shape(lambda c: sweep._run(c, 0, args.trials)[1], carry)
@@ -124,7 +130,7 @@ def main(argv=None) -> int:
     done, ckpt_dir, config = 0, args.out / "checkpoints", args.run_config()
     if args.resume:
         try:
-            done, carry, logs = checkpoint.restore(ckpt_dir, carry, logs, config)
+            done, carry, logs = checkpoint.restore(ckpt_dir, carry, logs, config, defaults=Args().run_config())
         except checkpoint.CheckpointError as e:
             print(f"error: {e}", file=sys.stderr)
             return 2

@@ -30,10 +30,11 @@ class Group:
     params: object
 
 
-def make_agent(algorithm: str, env: PostureEnv, reward_dt: bool = False) -> AgentSpec:
+def make_agent(algorithm: str, env: PostureEnv, reward_dt: bool = False, ngn_layout: str = "shared_grid") -> AgentSpec:
     """The agent for ``algorithm`` ("ngn" | "ddpg" | "td3") sized for ``env``."""
     if algorithm == "ngn":
-        return AgentSpec(ngn, ngn.NGNConfig(n_muscles=env.n_muscles, n_joints=env.n_joints, reward_dt=reward_dt))
+        cfg = ngn.NGNConfig(n_muscles=env.n_muscles, n_joints=env.n_joints, reward_dt=reward_dt, layout=ngn_layout)
+        return AgentSpec(ngn, cfg)
     if algorithm in ("ddpg", "td3"):
         cfg = ddpg.DDPGConfig(obs_dim=env.obs_dim, n_muscles=env.n_muscles, td3=algorithm == "td3")
         return AgentSpec(ddpg, cfg)
@@ -41,7 +42,7 @@ def make_agent(algorithm: str, env: PostureEnv, reward_dt: bool = False) -> Agen
 
 
 def build_groups(limbs, algorithms, fcms, ml_variants, backend="auto", envs_per_learner=1, muscles="paper",
-                 ja_sign=1.0, reward_dt=False) -> list[Group]:
+                 ja_sign=1.0, reward_dt=False, ngn_layout="shared_grid") -> list[Group]:
     """Environments, agents and stacked FCM params for every (limb, algorithm) pair.
 
     Each group gets its own physics backend (the native backend keeps per-environment host state).
@@ -59,7 +60,7 @@ def build_groups(limbs, algorithms, fcms, ml_variants, backend="auto", envs_per_
         for alg in algorithms:
             env = PostureEnv(limb, make_backend(limb, backend), n_envs=envs_per_learner)
             params = jax.vmap(env.default_params)(stack_fcms(*fcm_params))
-            groups.append(Group(limb_name, alg, env, make_agent(alg, env, reward_dt), tuple(conds), params))
+            groups.append(Group(limb_name, alg, env, make_agent(alg, env, reward_dt, ngn_layout), tuple(conds), params))
     return groups
 
 

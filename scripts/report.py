@@ -35,7 +35,8 @@ def main(argv=None) -> int:
 
     groups, _, carry, logs = rebuild(args)
     try:
-        done, carry, logs = checkpoint.restore(run / "checkpoints", carry, logs, args.run_config())
+        done, carry, logs = checkpoint.restore(run / "checkpoints", carry, logs, args.run_config(),
+                                               defaults=Args().run_config())
     except checkpoint.CheckpointError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -21,6 +21,8 @@ TINY = ["--limbs", "right_arm", "--algorithms", "ngn", "--fcms", "ml", "none", "
         (["--seeds", "0"], "--seeds"),
         (["--trials", "-3"], "--trials"),
         (["--backend", "bullet"], "--backend"),
+        (["--ngn-layout", "hex"], "--ngn-layout"),
+        (["--checkpoint-every", "0"], "--checkpoint-every"),
         (["--resume", "--overwrite"], "conflict"),
     ],
 )
