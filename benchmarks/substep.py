@@ -24,14 +24,13 @@ from __future__ import annotations
 import argparse
 import copy
 import datetime
-import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 import mujoco
 import numpy as np
+from common import machine
 
 from musclerl.jaxsetup import enable_compilation_cache
 
@@ -51,22 +50,6 @@ UNSTABLE = (
     mujoco.mjtWarning.mjWARN_BADQVEL,
 )
 SAMPLE_DT = 0.01
-
-
-def machine() -> str:
-    """CPU model name and core count, e.g. "AMD EPYC, 2 cores"."""
-    name = platform.processor() or "unknown CPU"
-    try:
-        out = subprocess.run(["lscpu"], capture_output=True, text=True, check=False).stdout
-        for line in out.splitlines():
-            if line.lower().startswith("model name"):
-                name = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    import os
-
-    return f"{name}, {os.cpu_count()} cores"
 
 
 def simulate(

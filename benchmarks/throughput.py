@@ -27,9 +27,6 @@ import copy
 import dataclasses
 import datetime
 import json
-import os
-import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -42,6 +39,7 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
+from common import machine  # noqa: E402
 
 from musclerl.limbs import load_limb  # noqa: E402
 from musclerl.physics import make_backend  # noqa: E402
@@ -51,20 +49,6 @@ INTEGRATORS = {
     "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
     "rk4": mujoco.mjtIntegrator.mjINT_RK4,
 }
-
-
-def machine() -> str:
-    """CPU model name and core count, e.g. "AMD EPYC, 2 cores"."""
-    name = platform.processor() or "unknown CPU"
-    try:
-        out = subprocess.run(["lscpu"], capture_output=True, text=True, check=False).stdout
-        for line in out.splitlines():
-            if line.lower().startswith("model name"):
-                name = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{name}, {os.cpu_count()} cores"
 
 
 def limb_for(name: str, timestep: float, integrator: str):
