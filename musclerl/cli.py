@@ -22,14 +22,14 @@ class Args:
     """Algorithms: ngn (ACRL-NGN), ddpg, td3."""
     fcms: tuple[str, ...] = ("ml", "ja", "none")
     """Feedback control models: ml (muscle length), ja (joint angle), none."""
-    ml_variants: tuple[str, ...] = ("printed", "reflex")
-    """FCM-ML variants (SPEC 2): printed = sig(-500 dl + 5), reflex = sig(500 dl - 5)."""
+    ml_variants: tuple[str, ...] = ("printed",)
+    """FCM-ML variants (SPEC 2): printed = sig(-500 dl + 5) (the paper's equation), reflex = sig(500 dl - 5)."""
     ngn_layout: str = "shared_grid"
     """ACRL-NGN centre layout: shared_grid (one 12x12 grid over all joints, SPEC literal) or per_joint."""
     reward_dt: bool = False
     """ACRL-NGN TD error with r*dt (Doya's discretisation) instead of the paper's printed r."""
-    seeds: int = 4
-    """Independent learners per condition."""
+    seeds: int = 3
+    """Independent learners per condition (the default keeps the 12-condition run within ~10 min on 2 cores)."""
     trials: int = 300
     """Trials (2-s episodes from random postures) per learner."""
     envs_per_learner: int = 1

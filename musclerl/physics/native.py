@@ -1,37 +1,41 @@
 """MuJoCo C physics called from inside the jitted graph.
 
-``jax.pure_callback`` with ``vmap_method="expand_dims"`` hands the whole batch to one host call. The
-host keeps one float64 ``MjData`` per environment and steps them on a thread pool (MuJoCo releases
-the GIL). Each control step is pipelined so that it costs exactly ``n_substeps`` physics steps:
+``jax.pure_callback`` with ``vmap_method="expand_dims"`` hands the whole batch to one host call,
+which advances MuJoCo's own batched simulator (``mujoco.batch.Batch``, persistent: one ``mjData`` per
+environment, stepped on a C thread pool). Each control step costs exactly ``n_substeps`` physics
+steps: after stepping, the state is rounded to float32 (what the graph holds) and the position and
+velocity stages are computed at that state (``mjSTAGE_VEL``, i.e. ``mj_step1``), which gives the
+musculotendon lengths at the new state and which the next step reuses instead of recomputing.
 
-    [step2 ; (step1 ; step2) x (n-1)] ; round state to float32 ; step1 -> lengths at the new state
+When the incoming state is not the one returned last (a reset, a restored checkpoint, another
+caller), the environment's state row is written from the input and its stages recomputed. Because
+the returned state is rounded *before* those stages are computed, both paths give identical results:
+outputs never depend on the cache. The solver warm start is zeroed at every control step for the same
+reason (before the stages are computed: the batch reuses them only for an unchanged state row).
 
-``mj_step1`` (positions, velocities, tendons, sensors) computed at the end of one call is reused by
-the first ``mj_step2`` of the next call whenever the incoming state equals the state returned last
-time (bit for bit in float32); otherwise the data is set from the input and ``mj_step1`` recomputed.
-Because the returned state is rounded to float32 *before* that ``mj_step1``, both paths give identical
-results, so outputs never depend on the cache. The solver warm start is zeroed at the start of every
-control step for the same reason.
-
-MuJoCo C resets a diverging simulation by itself (``mj_checkPos/Vel/Acc``); the backend detects that by
-its clock (and non-finite or > 1e10 inputs by MuJoCo's own rule) and returns NaN, so the environment
-layer counts and resets it like any other divergence.
+MuJoCo resets a diverging simulation by itself (``mj_checkPos/Vel/Acc``); the backend detects that by
+its warning counters and clock (and non-finite or > 1e10 inputs by MuJoCo's own rule) and returns NaN,
+so the environment layer counts and resets it like any other divergence.
 """
 
 from __future__ import annotations
 
 import os
 import threading
-from concurrent.futures import ThreadPoolExecutor
 
 import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
+from mujoco.batch import Batch
 
 from .base import BLOWUP, CONTROL_DT, PhysState, n_substeps_for
 
 F32 = np.float32
+_VEL = int(mujoco.mjtStage.mjSTAGE_VEL)
+_NONE = int(mujoco.mjtStage.mjSTAGE_NONE)
+_BAD = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                         mujoco.mjtWarning.mjWARN_BADQACC)]
 
 
 def _check_length_sensors(model: mujoco.MjModel) -> mujoco.MjModel:
@@ -45,6 +49,22 @@ def _check_length_sensors(model: mujoco.MjModel) -> mujoco.MjModel:
     return model
 
 
+class _Pool:
+    """A ``Batch`` of ``n`` environments, its bound fields, and the float32 state it last returned."""
+
+    def __init__(self, model: mujoco.MjModel, n: int, nthread: int):
+        self.batch = Batch(model, nsim=n, nthread=nthread, persistent=True)
+        bind = self.batch.bind
+        self.qpos, self.qvel, self.act, self.ctrl = bind("qpos"), bind("qvel"), bind("act"), bind("ctrl")
+        self.time, self.warm, self.sens = bind("time"), bind("qacc_warmstart"), bind("sensordata")
+        self.seen = [np.zeros((n, model.nq), F32), np.zeros((n, model.nv), F32), np.zeros((n, model.na), F32),
+                     np.zeros((n,), F32)]
+        self.valid = np.zeros(n, bool)
+
+    def bad_count(self) -> np.ndarray:
+        return self.batch.warning[:, _BAD, 1].sum(axis=1)
+
+
 class NativeBackend:
     """MuJoCo C behind ``jax.pure_callback``: float64 on the host, float32 in the graph."""
 
@@ -54,86 +74,56 @@ class NativeBackend:
         self.model = _check_length_sensors(model)
         self.n_substeps = n_substeps_for(model.opt.timestep, control_dt)
         self.nthread = nthread or max(1, min(os.cpu_count() or 1, 8))
-        self._datas: list[mujoco.MjData] = []
-        self._views: list[tuple] = []  # cached (qpos, qvel, act, ctrl, qacc_warmstart, sensordata) views
-        self._seen: list[np.ndarray] | None = None  # float32 (qpos, qvel, act, time) returned last, per env
-        self._valid = np.zeros(0, bool)  # the data's mj_step1 results belong to _seen
-        self._pool: ThreadPoolExecutor | None = None
+        self._pools: dict[int, _Pool] = {}
         self._lock = threading.Lock()
 
     # ---- host side -------------------------------------------------------------------------------
-    def _grow(self, b: int) -> None:
-        m = self.model
-        while len(self._datas) < b:
-            d = mujoco.MjData(m)
-            self._datas.append(d)
-            self._views.append((d.qpos, d.qvel, d.act, d.ctrl, d.qacc_warmstart, d.sensordata))
-        if self._seen is None or self._seen[0].shape[0] < b:
-            self._seen = [np.zeros((b, m.nq), F32), np.zeros((b, m.nv), F32), np.zeros((b, m.na), F32),
-                          np.zeros((b,), F32)]
-            self._valid = np.zeros(b, bool)
-
-    def _run_chunk(self, idx, q, v, a, t, u, hit, out, advance: bool) -> None:
-        m, nsub = self.model, self.n_substeps
-        step1, step2 = mujoco.mj_step1, mujoco.mj_step2
-        oq, ov, oa, ol, ot = out
-        for i in idx:
-            d = self._datas[i]
-            dq, dv, da, dc, dw, ds = self._views[i]
-            if not hit[i]:
-                dq[:], dv[:], da[:], d.time = q[i], v[i], a[i], float(t[i])
-                if advance:
-                    step1(m, d)
-            if advance:
-                dw[:] = 0.0
-                dc[:] = u[i]
-                step2(m, d)
-                for _ in range(nsub - 1):
-                    step1(m, d)
-                    step2(m, d)
-            oq[i], ov[i], oa[i], ot[i] = dq, dv, da, d.time
-            dq[:], dv[:], da[:], d.time = oq[i], ov[i], oa[i], float(ot[i])  # round the state to float32
-            step1(m, d)
-            ol[i] = ds
-
     def _host(self, qpos, qvel, act, time, ctrl, advance: bool):
         # Under vmap (expand_dims) unbatched arguments arrive with size-1 axes: broadcast them.
         lead = np.broadcast_shapes(qpos.shape[:-1], qvel.shape[:-1], act.shape[:-1], time.shape, ctrl.shape[:-1])
-        flat = [np.broadcast_to(x, lead + x.shape[-1:]).reshape(-1, x.shape[-1]) for x in (qpos, qvel, act, ctrl)]
-        q, v, a, u = flat
+        q, v, a, u = (np.broadcast_to(x, lead + x.shape[-1:]).reshape(-1, x.shape[-1]) for x in (qpos, qvel, act, ctrl))
         t = np.broadcast_to(time, lead).reshape(-1)
-        b = t.shape[0]
-        m = self.model
-        out = [np.empty((b, m.nq), F32), np.empty((b, m.nv), F32), np.empty((b, m.na), F32),
-               np.empty((b, m.nu), F32), np.empty((b,), F32)]
+        n, m = t.shape[0], self.model
         # MuJoCo's own rule (mj_checkPos/Vel): non-finite or > 1e10 inputs are divergences.
-        bad_in = ~(np.all(np.isfinite(q) & (np.abs(q) <= BLOWUP), 1) & np.all(np.isfinite(v) & (np.abs(v) <= BLOWUP), 1)
-                   & np.all(np.isfinite(a), 1))
+        finite = np.isfinite(q).all(1) & np.isfinite(v).all(1) & np.isfinite(a).all(1)
+        bad_in = ~(finite & (np.abs(q) <= BLOWUP).all(1) & (np.abs(v) <= BLOWUP).all(1))
         with self._lock:
-            self._grow(b)
-            sq, sv, sa, st = (x[:b] for x in self._seen)
-            hit = self._valid[:b] & np.all(sq == q, 1) & np.all(sv == v, 1) & np.all(sa == a, 1) & (st == t)
-            hit &= advance
-            todo = np.nonzero(~bad_in)[0]
-            n = min(self.nthread, len(todo))
-            if n <= 1:
-                self._run_chunk(todo, q, v, a, t, u, hit, out, advance)
-            else:
-                if self._pool is None:
-                    self._pool = ThreadPoolExecutor(self.nthread, thread_name_prefix="musclerl-mujoco")
-                futures = [self._pool.submit(self._run_chunk, c, q, v, a, t, u, hit, out, advance)
-                           for c in np.array_split(todo, n)]
-                for f in futures:
-                    f.result()
-            # MuJoCo resets a diverging simulation to the model's defaults and time 0: catch it by the clock.
+            p = self._pools.get(n)
+            if p is None:
+                p = self._pools[n] = _Pool(m, n, self.nthread)
+            sq, sv, sa, st = p.seen
+            hit = p.valid & (sq == q).all(1) & (sv == v).all(1) & (sa == a).all(1) & (st == t) & advance
+            good = np.nonzero(~bad_in)[0]
+            miss = good[~hit[good]]
+            if len(good) == n:  # the usual case: plain slices and ids=None are cheaper than index arrays
+                good = slice(None)
+            if len(miss):
+                p.qpos[miss], p.qvel[miss], p.act[miss], p.time[miss] = q[miss], v[miss], a[miss], t[miss]
+                p.warm[miss] = 0.0
+                if advance:
+                    p.batch.forward(ids=miss, stage=_VEL)
+            bad0 = p.bad_count()
+            some = (len(good) if isinstance(good, np.ndarray) else n) > 0
+            ids = None if isinstance(good, slice) else good
+            if advance and some:
+                p.ctrl[good] = u[good]
+                p.batch.step(ids=ids, nstep=self.n_substeps, stage=_NONE)
+            out = [p.qpos.astype(F32), p.qvel.astype(F32), p.act.astype(F32), None, p.time.astype(F32)]
+            if some:
+                p.qpos[good], p.qvel[good], p.act[good] = out[0][good], out[1][good], out[2][good]
+                p.time[good] = out[4][good]
+                # Zeroed here, before the stages are computed: a later write would make the next step
+                # recompute them (the batch reuses stages only for an unchanged state row).
+                p.warm[good] = 0.0
+                p.batch.forward(ids=ids, stage=_VEL)
+            out[3] = p.sens.astype(F32)
             expect = t + (self.n_substeps * m.opt.timestep if advance else 0.0)
-            reset = bad_in | (np.abs(out[4].astype(np.float64) - expect) > 0.5 * m.opt.timestep)
-            for x in out[:4]:
+            clock = np.abs(out[4].astype(np.float64) - expect) > 0.5 * m.opt.timestep
+            reset = bad_in | (p.bad_count() > bad0) | clock
+            for x in out:
                 x[reset] = np.nan
-            out[4][reset] = np.nan
-            self._valid[:b] = ~reset
-            for s_, o in zip(self._seen, out[:3] + out[4:], strict=True):
-                s_[:b] = o
+            p.valid = ~reset
+            p.seen = [out[0].copy(), out[1].copy(), out[2].copy(), out[4].copy()]
         return tuple(o.reshape(lead + o.shape[1:]) for o in out)
 
     # ---- graph side ------------------------------------------------------------------------------
