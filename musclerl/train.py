@@ -1,4 +1,4 @@
-"""The trainer: ``make_train(...) -> train(keys, env_params)``, the whole run inside one jit.
+"""The trainer: ``make_train(...) -> TrainFns(init, run)``; a run (or a checkpoint-sized chunk) is one jit.
 
 Trials are a ``lax.scan``; the 2-s control loop inside a trial is a ``lax.scan``; learners (seeds) and
 conditions (FCMs) are ``vmap`` axes. The learner is updated online at every control step (NGN) or
@@ -16,6 +16,7 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 
 from .env import EnvParams, PostureEnv
@@ -166,8 +167,6 @@ class Progress:
         self.start, self.first, self.last, self.printer = None, 0, 0.0, printer
 
     def __call__(self, t) -> None:
-        import numpy as np
-
         now = time.monotonic()
         done = int(np.max(np.asarray(t))) + 1
         if self.start is None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .convention import model_to_paper_deg
 from .limb import Limb, muscle_lengths
 
 
@@ -21,7 +22,7 @@ def moment_arms(limb: Limb, at_paper_deg=None, h_deg: float = 0.5) -> np.ndarray
         lo[j] -= h_deg
         hi[j] += h_deg
         q_lo, q_hi = np.asarray(limb.paper_to_qpos(lo)), np.asarray(limb.paper_to_qpos(hi))
-        span = np.rad2deg(_paper_span(limb, q_lo, q_hi, j))
+        span = _paper_span_deg(limb, q_lo, q_hi, j)
         if abs(span) < 1e-9:
             continue
         dl = muscle_lengths(limb.model, q_hi) - muscle_lengths(limb.model, q_lo)
@@ -29,9 +30,8 @@ def moment_arms(limb: Limb, at_paper_deg=None, h_deg: float = 0.5) -> np.ndarray
     return out
 
 
-def _paper_span(limb: Limb, q_lo, q_hi, j) -> float:
-    from .convention import model_to_paper_deg
-
+def _paper_span_deg(limb: Limb, q_lo, q_hi, j) -> float:
+    """Paper-convention angle change (deg) of joint motion j between two clipped postures."""
     p_lo = np.asarray(model_to_paper_deg(limb.table, np.rad2deg(q_lo[limb.free_qadr])))
     p_hi = np.asarray(model_to_paper_deg(limb.table, np.rad2deg(q_hi[limb.free_qadr])))
-    return float(np.deg2rad(p_hi[j] - p_lo[j]))
+    return float(p_hi[j] - p_lo[j])
