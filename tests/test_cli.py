@@ -156,7 +156,7 @@ def test_divergence_inside_training_is_reset_and_counted(full_run, tmp_path, mon
                     out[1][idx] = value  # qvel of that environment
             return out
 
-    monkeypatch.setattr(sweep, "make_backend", lambda limb, name="auto": Faulty(limb.model))
+    monkeypatch.setattr(sweep, "make_backend", lambda limb, name="auto": Faulty(limb.model, impl="callback"))
     run = tmp_path / "faulty"
     assert cli.main(TINY + ["--out", str(run)]) == 0
 

@@ -1,11 +1,18 @@
-"""MuJoCo C physics called from inside the jitted graph.
+"""MuJoCo C physics called from inside the jitted graph (XLA FFI handler, or ``jax.pure_callback``).
 
-``jax.pure_callback`` with ``vmap_method="expand_dims"`` hands the whole batch to one host call,
-which advances MuJoCo's own batched simulator (``mujoco.batch.Batch``, persistent: one ``mjData`` per
-environment, stepped on a C thread pool). Each control step costs exactly ``n_substeps`` physics
-steps: after stepping, the state is rounded to float32 (what the graph holds) and the position and
-velocity stages are computed at that state (``mjSTAGE_VEL``, i.e. ``mj_step1``), which gives the
-musculotendon lengths at the new state and which the next step reuses instead of recomputing.
+Two implementations with bit-identical results:
+
+- ``ffi`` (the default): a C++ handler (``native_ffi.cc``, built on first use by ``native_lib``) that
+  XLA calls directly, with no Python and no GIL per control step, on a small C++ thread pool over
+  one persistent ``mjData`` per environment.
+- ``callback``: ``jax.pure_callback`` with ``vmap_method="expand_dims"`` hands the whole batch to one
+  host call, which advances MuJoCo's own batched simulator (``mujoco.batch.Batch``, persistent). It is
+  the fallback where no C++ compiler exists, and the reference the handler is tested against.
+
+Each control step costs exactly ``n_substeps`` physics steps: after stepping, the state is rounded to
+float32 (what the graph holds) and the position and velocity stages are computed at that state
+(``mj_step1``), which gives the musculotendon lengths at the new state and which the next step reuses
+(``mj_step2``) instead of recomputing (RK4 cannot split a step, so it recomputes them).
 
 When the incoming state is not the one returned last (a reset, a restored checkpoint, another
 caller), the environment's state row is written from the input and its stages recomputed. Because
@@ -20,8 +27,11 @@ so the environment layer counts and resets it like any other divergence.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import threading
+import warnings
+import weakref
 
 import jax
 import jax.numpy as jnp
@@ -30,7 +40,11 @@ import numpy as np
 from mujoco.batch import Batch
 
 from .. import testhooks
+from . import native_lib
 from .base import BLOWUP, CONTROL_DT, PhysState, n_substeps_for
+
+IMPLS = ("auto", "ffi", "callback")
+IMPL_ENV = "MUSCLERL_NATIVE_IMPL"
 
 F32 = np.float32
 _VEL = int(mujoco.mjtStage.mjSTAGE_VEL)
@@ -66,17 +80,74 @@ class _Pool:
         return self.batch.warning[:, _BAD, 1].sum(axis=1)
 
 
+_ordinals: dict[bytes, int] = {}
+_pause_armed = False
+
+
+def _registry_key(model: mujoco.MjModel, n_substeps: int, nthread: int) -> int:
+    """A key that names this backend in the FFI registry and in compiled executables.
+
+    It hashes the model's bytes, the substeps and threads, and how many such backends this process
+    made before, so a persistently cached executable finds the same physics in a new process.
+    """
+    buf = np.zeros(mujoco.mj_sizeModel(model), np.uint8)
+    mujoco.mj_saveModel(model, None, buf)
+    digest = hashlib.sha256(buf.tobytes() + f"/{n_substeps}/{nthread}".encode()).digest()
+    ordinal = _ordinals.get(digest, 0)
+    _ordinals[digest] = ordinal + 1
+    return int.from_bytes(hashlib.sha256(digest + ordinal.to_bytes(4, "little")).digest()[:7], "little")
+
+
+def resolve_impl(impl: str) -> str:
+    """The native implementation to use: ``$MUSCLERL_NATIVE_IMPL`` overrides ``"auto"``; validated."""
+    if impl == "auto":
+        impl = os.environ.get(IMPL_ENV, "auto") or "auto"
+    if impl not in IMPLS:
+        raise ValueError(f"unknown native backend implementation {impl!r} (from {IMPL_ENV}?); known: {list(IMPLS)}")
+    return impl
+
+
 class NativeBackend:
-    """MuJoCo C behind ``jax.pure_callback``: float64 on the host, float32 in the graph."""
+    """MuJoCo C inside the jitted graph: float64 on the host, float32 in the graph.
+
+    ``impl="ffi"`` calls a C++ XLA FFI handler (``native_ffi.cc``, built on first use; no Python per
+    step); ``impl="callback"`` calls ``_host`` through ``jax.pure_callback``. Both give bit-identical
+    results. ``"auto"`` takes the FFI handler and falls back to the callback, with a warning that
+    says why, when it cannot be built.
+    """
 
     name = "native"
 
-    def __init__(self, model: mujoco.MjModel, control_dt: float = CONTROL_DT, nthread: int | None = None):
+    def __init__(self, model: mujoco.MjModel, control_dt: float = CONTROL_DT, nthread: int | None = None,
+                 impl: str = "auto"):
         self.model = _check_length_sensors(model)
         self.n_substeps = n_substeps_for(model.opt.timestep, control_dt)
         self.nthread = nthread or max(1, min(os.cpu_count() or 1, 8))
         self._pools: dict[int, _Pool] = {}
         self._lock = threading.Lock()
+        self.impl = resolve_impl(impl)
+        self._key = None
+        if self.impl in ("auto", "ffi"):
+            try:
+                self._register(native_lib.load())
+                self.impl = "ffi"
+            except native_lib.NativeLibError as exc:
+                if self.impl == "ffi":
+                    raise
+                warnings.warn(f"native physics falls back to jax.pure_callback (slower): {exc}", stacklevel=2)
+                self.impl = "callback"
+
+    def _register(self, lib) -> None:
+        global _pause_armed
+        key = _registry_key(self.model, self.n_substeps, self.nthread)
+        if lib.musclerl_register(key, self.model._address, self.n_substeps, self.nthread) != 0:
+            raise native_lib.NativeLibError("the FFI handler rejected the model")
+        weakref.finalize(self, lib.musclerl_release, key)
+        self._key = key
+        pause = testhooks.pause_spec("step")
+        if pause is not None and not _pause_armed:
+            lib.musclerl_set_pause(*pause)
+            _pause_armed = True
 
     # ---- host side -------------------------------------------------------------------------------
     def _host(self, qpos, qvel, act, time, ctrl, advance: bool):
@@ -138,6 +209,9 @@ class NativeBackend:
             jax.ShapeDtypeStruct(act.shape[:-1] + (self.model.nu,), jnp.float32),
             jax.ShapeDtypeStruct(time.shape, jnp.float32),
         )
+        if self.impl == "ffi":
+            call = jax.ffi.ffi_call(native_lib.TARGET, shapes, vmap_method="broadcast_all")
+            return call(qpos, qvel, act, time, ctrl, key=np.int64(self._key), advance=advance)
         return jax.pure_callback(
             lambda *x: self._host(*x, advance=advance), shapes, qpos, qvel, act, time, ctrl,
             vmap_method="expand_dims",
