@@ -87,3 +87,21 @@ def test_impl_choice_and_build_failure(monkeypatch, tmp_path):
     with pytest.raises(native_lib.NativeLibError, match="cannot run the C\\+\\+ compiler"):
         native_lib.library_path()
     assert not list(tmp_path.rglob("*.so"))  # nothing half-built left behind
+
+
+def test_compiled_step_outlives_its_backend(arm):
+    """An executable compiled from a backend keeps working after the backend object is collected."""
+    import gc
+    import weakref
+
+    q0, ctrl = _inputs(arm, 2)
+    be = NativeBackend(arm.model, impl="ffi")
+    s = be.init(jnp.asarray(q0))
+    step = jax.jit(lambda s, u: be.step(s, u)).lower(s, ctrl).compile()
+    ref = step(s, ctrl)
+    alive = weakref.ref(be)
+    del be
+    gc.collect()
+    assert alive() is None  # its pools were freed
+    out = step(s, ctrl)
+    np.testing.assert_array_equal(np.asarray(out.qpos), np.asarray(ref.qpos))

@@ -310,10 +310,13 @@ int musclerl_register(int64_t key, const void* model, int nsub, int nthread) {
   return 0;
 }
 
-// Drop the backend registered under key (its pools are freed once no call uses them).
+// Free the pools of the backend registered under key (its Python object is gone). The model stays
+// registered: a compiled executable that outlives the object still runs, rebuilding a pool from its inputs.
 void musclerl_release(int64_t key) {
-  std::lock_guard<std::mutex> lk(g_mu);
-  g_entries.erase(key);
+  std::shared_ptr<Entry> e = Find(key);
+  if (!e) return;
+  std::lock_guard<std::mutex> lk(e->mu);
+  e->pools.clear();
 }
 
 // Test hook: pause (print a marker, sleep) at the n-th advancing call in this process; n <= 0: never.
