@@ -92,8 +92,18 @@ class Bare:
         return time.perf_counter() - t0
 
 
+def backend_for(L, backend: str):
+    """``make_backend``, plus ``native:ffi`` / ``native:callback`` to pick the native implementation."""
+    name, _, impl = backend.partition(":")
+    if name == "native" and impl:
+        from musclerl.physics.native import NativeBackend
+
+        return NativeBackend(L.model, impl=impl)
+    return make_backend(L, name)
+
+
 def bench(L, backend: str, batch: int, steps: int, repeats: int) -> dict:
-    be = make_backend(L, backend)
+    be = backend_for(L, backend)
     n_sub = be.n_substeps
     qpos, ctrl = inputs(L, batch)
     bare = Bare(L.model, qpos[0], ctrl[0])
@@ -134,6 +144,7 @@ def bench(L, backend: str, batch: int, steps: int, repeats: int) -> dict:
         ratio=sps / bare_sps,
         diverged_envs=n_nan,
         nthread=getattr(be, "nthread", None),
+        impl=getattr(be, "impl", None),
     )
 
 
@@ -148,8 +159,9 @@ def _median_time(fn, repeats: int) -> float:
 
 
 def profile_native(L, batch: int, calls: int, repeats: int) -> list[tuple[str, float]]:
-    """Split one native control step at ``batch``: host function alone vs inside a jitted scan (s)."""
-    be = make_backend(L, "native")
+    """Split one native control step at ``batch``: callback host function alone, in a jitted scan, and the FFI (s)."""
+    be = backend_for(L, "native:callback")
+    ffi = backend_for(L, "native:ffi")
     qpos, ctrl = inputs(L, batch)
     st = be.init(jnp.asarray(qpos))
     state = [np.asarray(x) for x in (st.qpos, st.qvel, st.act, st.time)]
@@ -160,16 +172,20 @@ def profile_native(L, batch: int, calls: int, repeats: int) -> list[tuple[str, f
         q, v, a, _, t = be._host(*state, u, advance=True)
         state = [q, v, a, t]
 
-    @jax.jit
-    def scan(st):
-        return jax.lax.scan(lambda s, _: (be.step(s, jnp.asarray(u)), None), st, None, length=calls)[0]
+    def scan_of(b):
+        body = lambda s, _: (b.step(s, jnp.asarray(u)), None)  # noqa: E731
+        return jax.jit(lambda st: jax.lax.scan(body, st, None, length=calls)[0])
 
+    scan, scan_ffi = scan_of(be), scan_of(ffi)
     jax.block_until_ready(scan(st))
+    jax.block_until_ready(scan_ffi(st))
     t_host = _median_time(lambda: [host() for _ in range(calls)], repeats) / calls
     t_scan = _median_time(lambda: jax.block_until_ready(scan(st)), repeats) / calls
+    t_ffi = _median_time(lambda: jax.block_until_ready(scan_ffi(st)), repeats) / calls
     return [
-        ("host function alone (n_substeps physics steps per env, thread pool)", t_host),
-        ("inside a jitted lax.scan (adds the pure_callback boundary)", t_scan),
+        ("callback: host function alone (n_substeps physics steps per env, mujoco.batch thread pool)", t_host),
+        ("callback: inside a jitted lax.scan (adds the pure_callback boundary)", t_scan),
+        ("ffi: inside a jitted lax.scan (C++ handler, its own thread pool)", t_ffi),
     ]
 
 
@@ -180,8 +196,9 @@ def markdown(rows) -> str:
         "|" + "---|" * 11,
     ]
     for r in rows:
+        name = r["backend"].split(":")[0] + (f" ({r['impl']})" if r.get("impl") else "")
         lines.append(
-            f"| {r['limb']} | {r['backend']} | {r['batch']} | {r['steps']} | {r['n_substeps']} "
+            f"| {r['limb']} | {name} | {r['batch']} | {r['steps']} | {r['n_substeps']} "
             f"| {r['compile_s']:.1f} | {np.median(r['seconds']):.3f} | {r['steps_per_s']:,.0f} "
             f"| {r['bare_steps_per_s']:,.0f} | {r['ratio']:.2f}x | {r['diverged_envs']} |"
         )
@@ -191,7 +208,8 @@ def markdown(rows) -> str:
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--limbs", nargs="+", default=["right_arm", "right_leg"])
-    ap.add_argument("--backends", nargs="+", default=["native", "mjx"])
+    ap.add_argument("--backends", nargs="+", default=["native", "native:callback", "mjx"],
+                    help="native (= the FFI handler where it builds), native:ffi, native:callback, mjx, warp")
     ap.add_argument("--batches", nargs="+", type=int, default=[1, 16, 64, 256])
     ap.add_argument("--steps", type=int, default=100, help="control steps per timed scan")
     ap.add_argument("--repeats", type=int, default=5)
@@ -228,7 +246,7 @@ def main(argv=None):
     for limb in args.limbs:
         L = limb_for(limb, args.timestep, args.integrator)
         for backend in args.backends:
-            mjx = backend != "native"
+            mjx = not backend.startswith("native")
             for batch in args.mjx_batches if mjx else args.batches:
                 r = bench(L, backend, batch, args.mjx_steps if mjx else args.steps, args.repeats)
                 print(
@@ -239,7 +257,7 @@ def main(argv=None):
                     flush=True,
                 )
                 rows.append(r)
-        if args.profile and "native" in args.backends:
+        if args.profile and any(b.startswith("native") for b in args.backends):
             profiles[limb] = profile_native(L, args.target_batch, calls=20, repeats=args.repeats)
 
     cmd = "python " + " ".join(["benchmarks/throughput.py", *(argv if argv is not None else sys.argv[1:])])
