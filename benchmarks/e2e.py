@@ -51,6 +51,16 @@ def xla_memory_mb(compiled) -> float | None:
         return None
 
 
+def step_mflops(compiled) -> float | None:
+    """XLA's FLOP count of one control step (the scan body, counted once), in MFLOP; None if unreported."""
+    try:
+        ca = compiled.cost_analysis()
+        ca = ca[0] if isinstance(ca, list) else ca
+        return float(ca["flops"]) / 1e6
+    except Exception:
+        return None
+
+
 def max_rss_mb() -> float:
     """Peak resident set size of this process so far (MB; Linux reports KiB)."""
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
@@ -82,6 +92,7 @@ def bench_train(limb: str, algorithm: str, backend: str, learners: int, trials: 
     return dict(limb=limb, algorithm=algorithm, backend=backend, phase=phase, batch=learners, trials=trials,
                 ctrl_steps=trials * g.env.trial_steps, n_substeps=g.env.backend.n_substeps, compile_s=compile_s,
                 seconds=secs, steps_per_s=n_phys / med, xla_mb=xla_memory_mb(compiled), max_rss_mb=max_rss_mb(),
+                step_mflops=step_mflops(compiled),
                 nan_resets=nan)
 
 
@@ -149,14 +160,16 @@ def compile_cold_warm(spec: dict) -> dict:
 def train_table(rows: list[dict]) -> str:
     """Markdown: end-to-end training throughput next to the same backend's bare physics and a bare C loop."""
     lines = ["| limb | backend | algorithm | phase | B | compile (s) | train physics steps/s | bare backend steps/s "
-             "| learning + env overhead | bare 1-thread C steps/s | XLA buffers (MB) | peak RSS (MB) |",
-             "|" + "---|" * 12]
+             "| learning + env overhead | bare 1-thread C steps/s | XLA MFLOP per control step "
+             "| XLA buffers (MB) | peak RSS (MB) |",
+             "|" + "---|" * 13]
     for r in rows:
         xla = "—" if r["xla_mb"] is None else f"{r['xla_mb']:.0f}"
+        mf = "—" if r.get("step_mflops") is None else f"{r['step_mflops']:.1f}"
         lines.append(f"| {r['limb']} | {r['backend']} | {r['algorithm']} | {r['phase']} | {r['batch']} "
                      f"| {r['compile_s']:.1f} | {r['steps_per_s']:,.0f} | {r['bare_backend_sps']:,.0f} "
                      f"| {100 * (r['bare_backend_sps'] / r['steps_per_s'] - 1):+.0f}% | {r['bare_c_sps']:,.0f} "
-                     f"| {xla} | {r['max_rss_mb']:.0f} |")
+                     f"| {mf} | {xla} | {r['max_rss_mb']:.0f} |")
     return "\n".join(lines)
 
 
