@@ -16,7 +16,9 @@ only (no flexor/extensor labels), and the learner learns from the reward alone.
   (s): a spindle-like rate term, FCM–ML reads Δl + ml_rate·dΔl/dt (damps the reflex's limit cycles).
 * ``l0_rule``: ``nbp`` (l_m0 = length at the NBP, the paper); ``static`` (set points at which the reflex
   alone supplies the minimum-effort activations that hold the NBP against gravity) or ``settled`` (set points
-  shifted by the stretch seen after a reflex-only hold from the NBP, iterated); see :mod:`musclerl.setpoint`.
+  shifted by the stretch seen after a reflex-only hold from the NBP, iterated) or ``balanced`` (as ``static``, with
+  the reflex's resting activation of every muscle inside the torque balance, so the reflex alone has zero net
+  torque at the NBP); see :mod:`musclerl.setpoint`.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from dataclasses import dataclass
 
 NOISES = ("uniform", "centred")
 SIGMAS = ("paper", "normalised")
-L0_RULES = ("nbp", "static", "settled")
+L0_RULES = ("nbp", "static", "settled", "balanced")
 LAYOUTS = ("shared_grid", "per_joint")
 ML_VARIANTS = ("printed", "reflex")
 

@@ -76,10 +76,11 @@ def loaded_setpoints(
 __all__ = ["loaded_setpoints"]
 
 
-def static_activations(limb, ridge: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
-    """Minimum-effort activations (M,) in [0, 1] whose active torques hold the NBP at rest, and the residual.
+def static_activations(limb, ridge: float = 1e-3, lower: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Minimum-effort activations (M,) in [lower, 1] whose active torques hold the NBP at rest, and the residual.
 
-    Solves ``min ||P u − τ||² + (ridge·s)² ||u||²`` with ``0 ≤ u ≤ 1`` (``scipy.optimize.lsq_linear``), where
+    Solves ``min ||P u − τ||² + (ridge·s)² ||u − lower||²`` with ``lower ≤ u ≤ 1`` (``scipy.optimize.lsq_linear``;
+    ``lower`` is a baseline activation every muscle keeps, 0 by default), where
     P (J, M) holds each muscle's torque at full activation on the free DoFs (N·m), τ (J,) the torque the
     muscles must add to the passive forces to cancel gravity (:func:`musclerl.analysis.diagnosis.holding_load`)
     and s the largest |P| entry. Returns ``(u, residual)``, residual (J,) N·m = P u − τ.
@@ -92,12 +93,14 @@ def static_activations(limb, ridge: float = 1e-3) -> tuple[np.ndarray, np.ndarra
     p = h["per_muscle"].T  # (J, M)
     s = float(np.abs(p).max())
     a = np.vstack([p, ridge * s * np.eye(p.shape[1])])
-    b = np.concatenate([h["required"], np.zeros(p.shape[1])])
-    u = lsq_linear(a, b, bounds=(0.0, 1.0)).x
+    if not 0.0 <= lower < 1.0:
+        raise ValueError(f"static_activations: lower must be in [0, 1), got {lower!r}")
+    b = np.concatenate([h["required"], np.full(p.shape[1], ridge * s * lower)])
+    u = lsq_linear(a, b, bounds=(lower, 1.0)).x
     return u, p @ u - h["required"]
 
 
-def static_setpoints(limb, fcm, action0: float, floor: float | None = None) -> np.ndarray:
+def static_setpoints(limb, fcm, action0: float, floor: float | None = None, balanced: bool = False) -> np.ndarray:
     """Set points l0 (M,) in metres at which the FCM–ML ceiling alone supplies the NBP-holding activations.
 
     With the agent's zero-weight action ``action0`` (sig(−B) = sig(4) for the NGN), a muscle at length l gets
@@ -105,12 +108,45 @@ def static_setpoints(limb, fcm, action0: float, floor: float | None = None) -> n
     NBP this equals its minimum-effort holding activation u*_m (:func:`static_activations`), floored at the
     ceiling the paper's set point gives (``floor``; default the FCM's value at Δl = 0), so muscles that hold
     nothing keep l0 = l_NBP. Uses only muscle lengths and the model's statics: no flexor/extensor labels.
+
+    ``balanced`` (the ``balanced`` rule): the floor enters the solve instead of being applied after it. The
+    activations are the minimum-effort ones *above a common baseline* ``u_b`` that hold the NBP
+    (:func:`static_activations` with ``lower = u_b``), so the reflex's resting co-contraction is part of the
+    balance and the reflex alone puts no net torque on the NBP. ``u_b`` is the reflex's rest activation
+    ``action0 · floor`` where that balance is feasible, else the largest baseline at which it is
+    (:func:`balanced_baseline`); muscles then rest at ``u_b``, their set points slightly beyond the NBP length.
+    Without it (``static``) the muscles kept at the floor add an unbalanced torque (measured at the NBP with the
+    improved preset's reflex: leg 16 N·m on knee rotation, 56 N·m on hip flexion; arm 0.3 N·m supinating the
+    forearm, 5.5 N·m on shoulder elevation).
     """
     sign, gain, offset = float(fcm.ml_sign), float(fcm.ml_gain), float(fcm.ml_offset)
     rest = 1.0 / (1.0 + np.exp(-sign * offset))
     floor = rest if floor is None else floor
-    u_star, _ = static_activations(limb)
+    if balanced:
+        base = balanced_baseline(limb, action0 * floor)
+        u_star, _ = static_activations(limb, lower=base)
+        floor = base / action0
+    else:
+        u_star, _ = static_activations(limb)
     ceil = np.clip(u_star / action0, floor, 0.999)
     logit = np.log(ceil / (1.0 - ceil))
     dl = (offset - sign * logit) / gain  # solves sign·(−gain·Δl + offset) = logit
     return (np.asarray(limb.l0, np.float64) / (1.0 + dl)).astype(np.float32)
+
+
+def balanced_baseline(limb, cap: float, tol: float = 0.02, iterations: int = 20) -> float:
+    """The largest common baseline activation in [0, ``cap``] at which the NBP balance is still feasible.
+
+    Feasible: :func:`static_activations` with ``lower`` = baseline leaves every residual within ``tol`` N·m.
+    Bisection (``iterations`` halvings); returns ``cap`` when that is feasible and 0 when nothing above 0 is.
+    """
+    def ok(b):
+        return float(np.abs(static_activations(limb, lower=b)[1]).max()) <= tol
+
+    if ok(cap):
+        return float(cap)
+    lo, hi = 0.0, float(cap)
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return lo

@@ -57,12 +57,13 @@ def make_agent(algorithm: str, env: PostureEnv, reward_dt: bool = False, ngn_lay
 
 
 def _setpoint(rule: str, env: PostureEnv, params, ngn_B: float = -4.0):
-    """FCM–ML set points (M,) for ``rule`` ("static" | "settled"); see :mod:`musclerl.setpoint`."""
+    """FCM–ML set points (M,) for ``rule`` ("static" | "balanced" | "settled"); see :mod:`musclerl.setpoint`."""
     from .setpoint import loaded_setpoints, static_setpoints
 
     if rule == "settled":
         return loaded_setpoints(env, params)[0]
-    return static_setpoints(env.limb, params.fcm, float(jax.nn.sigmoid(-ngn_B)))  # the NGN's zero-weight action
+    a0 = float(jax.nn.sigmoid(-ngn_B))  # the NGN's zero-weight action
+    return static_setpoints(env.limb, params.fcm, a0, balanced=rule == "balanced")
 
 
 def build_groups(limbs, algorithms, fcms, ml_variants, backend="auto", envs_per_learner=1, muscles="paper",
