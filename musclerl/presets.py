@@ -86,8 +86,10 @@ class Variant:
 
 PRESETS: dict[str, Variant] = {
     "paper": Variant(),
-    "improved": Variant(reward_dt=True, noise="centred", sigma="normalised", ml_variant="reflex", ml_gain=200.0,
-                        ml_offset=2.0, ml_rate=0.05, l0_rule="static", ngn_layout="per_joint"),
+    # ml_gain 150 and l0_rule "balanced" (session 3; were 200 and "static"): see benchmarks/RESULTS.md,
+    # "Issue 7, session 3: why ELW, KNW and HPU are never held".
+    "improved": Variant(reward_dt=True, noise="centred", sigma="normalised", ml_variant="reflex", ml_gain=150.0,
+                        ml_offset=2.0, ml_rate=0.05, l0_rule="balanced", ngn_layout="per_joint"),
 }
 
 

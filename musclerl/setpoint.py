@@ -2,12 +2,15 @@
 
 The paper takes l_m0 as each muscle's length at the NBP (``nbp``). With the stretch-reflex FCM–ML, a
 muscle at its set point is almost silent (u_max = sig(−5) ≈ 0.007), so under gravity the limb sags
-until the anti-gravity muscles are stretched enough to carry the load. Two rules move the set points,
+until the anti-gravity muscles are stretched enough to carry the load. Three rules move the set points,
 using nothing but muscle lengths and the model's physics (no flexor/extensor labels):
 
 * ``static`` (:func:`static_setpoints`): the minimum-effort activations that hold the NBP at rest are
   solved from the muscles' torques at full activation (:func:`static_activations`), and each set point
   is placed so that the reflex ceiling alone supplies that activation at the NBP. Deterministic.
+* ``balanced`` (:func:`static_setpoints` with ``balanced=True``): as ``static``, but every muscle's resting
+  activation (the reflex ceiling at its set point) is inside the solve, so the reflex alone puts no net torque
+  on the NBP. Measured: this is what lets the reflex hold knee rotation (KNW) and hip rotation (HPU).
 * ``settled`` (:func:`loaded_setpoints`): ``l0 ← l0 · (l_NBP / l_eq)^η`` iterated, with l_eq the lengths
   after a reflex-only hold from the NBP (zero actor weights, no exploration). Measured: it does not
   converge on the myo-sim limbs (the gain-500 reflex limit-cycles), so it is kept only for comparison.
@@ -116,7 +119,7 @@ def static_setpoints(limb, fcm, action0: float, floor: float | None = None, bala
     ``action0 · floor`` where that balance is feasible, else the largest baseline at which it is
     (:func:`balanced_baseline`); muscles then rest at ``u_b``, their set points slightly beyond the NBP length.
     Without it (``static``) the muscles kept at the floor add an unbalanced torque (measured at the NBP with the
-    improved preset's reflex: leg 16 N·m on knee rotation, 56 N·m on hip flexion; arm 0.3 N·m supinating the
+    reflex of gain 200, offset 2: leg 16 N·m on knee rotation, 56 N·m on hip flexion; arm 0.3 N·m supinating the
     forearm, 5.5 N·m on shoulder elevation).
     """
     sign, gain, offset = float(fcm.ml_sign), float(fcm.ml_gain), float(fcm.ml_offset)

@@ -13,7 +13,7 @@ from musclerl.evaluate import stabilized_counts
 from musclerl.feedback import make_fcm, u_max
 from musclerl.limbs import load_limb
 from musclerl.presets import PRESETS, Variant, preset
-from musclerl.setpoint import static_activations, static_setpoints
+from musclerl.setpoint import balanced_baseline, static_activations, static_setpoints
 
 
 def _ablation():
@@ -115,6 +115,35 @@ def test_static_setpoints_give_the_holding_ceiling(arm):
     expected = np.maximum(u_star / a0, rest)
     np.testing.assert_allclose(ceil, np.minimum(expected, 0.999), rtol=2e-3, atol=1e-5)
     assert np.all(l0[u_star / a0 <= rest] == pytest.approx(arm.l0[u_star / a0 <= rest]))
+
+
+def test_balanced_setpoints_cancel_the_load_with_the_resting_activation(arm):
+    # the reflex ceiling at the NBP times the zero-weight action, fed through an independent torque map
+    # (holding_load's per-muscle torques), must cancel the load; every muscle keeps at least the rest activation
+    fcm = make_fcm("ml", arm.n_muscles, arm.n_joints, ml_variant="reflex", ml_gain=150.0, ml_offset=2.0)
+    a0 = float(jax.nn.sigmoid(4.0))
+    h = holding_load(arm)
+    for balanced, expect_zero in ((True, True), (False, False)):
+        l0 = static_setpoints(arm, fcm, a0, balanced=balanced)
+        dl = arm.l0 / l0 - 1.0
+        u = a0 * np.asarray(u_max(fcm, jnp.zeros(arm.n_joints), jnp.asarray(dl, jnp.float32)), np.float64)
+        net = h["per_muscle"].T @ u - h["required"]
+        if expect_zero:
+            assert np.abs(net).max() < 0.05
+            assert u.min() >= a0 / (1 + np.exp(2.0)) * (1 - 1e-3)
+        else:  # the static rule leaves the floored muscles' torque unbalanced (> 1 N·m on the arm)
+            assert np.abs(net).max() > 1.0
+
+
+def test_balanced_baseline_is_the_largest_feasible(arm):
+    cap = float(jax.nn.sigmoid(4.0)) / (1 + np.exp(2.0))
+    assert balanced_baseline(arm, cap) == pytest.approx(cap)  # feasible on the arm
+    b = balanced_baseline(arm, 0.9, tol=0.02)  # every muscle at >= 0.9 cannot hold the NBP
+    assert 0.0 < b < 0.9
+    assert np.abs(static_activations(arm, lower=b)[1]).max() <= 0.02
+    assert np.abs(static_activations(arm, lower=min(0.9, b + 0.01))[1]).max() > 0.02
+    with pytest.raises(ValueError, match="lower"):
+        static_activations(arm, lower=1.0)
 
 
 def test_stabilized_counts_by_hand():

@@ -58,4 +58,43 @@ def basis_coverage(config: ngn.NGNConfig, obs: np.ndarray) -> dict:
     return {"effective": eff, "max_log_b": mx}
 
 
-__all__ = ["basis_coverage", "holding_load"]
+def reflex_torque(limb, l0, fcm, action0: float, q_free) -> tuple[np.ndarray, np.ndarray]:
+    """Net static torque (J,) N·m on the free DoFs (model directions) with the FCM–ML reflex alone, and u (M,).
+
+    The limb rests at model angles ``q_free`` (J,) radians (couplings applied); every muscle's activation is its
+    steady value ``action0 · u_max`` (the zero-weight action times the reflex ceiling at its length, rate term 0)
+    for set points ``l0`` (M,) metres. Net = actuator + passive − bias (gravity), so 0 means a static equilibrium.
+    """
+    m = limb.model
+    d = mujoco.MjData(m)
+    d.qpos[:] = np.asarray(limb.full_qpos(jnp.asarray(q_free, jnp.float32)), np.float64)
+    mujoco.mj_forward(m, d)
+    dl = (d.actuator_length - np.asarray(l0, np.float64)) / np.asarray(l0, np.float64)
+    sign, gain, offset = float(fcm.ml_sign), float(fcm.ml_gain), float(fcm.ml_offset)
+    u = action0 / (1.0 + np.exp(-sign * (-gain * dl + offset)))
+    d.act[:] = u
+    mujoco.mj_forward(m, d)
+    dof = np.asarray(limb.free_dadr)
+    return (d.qfrc_actuator + d.qfrc_passive - d.qfrc_bias)[dof], u
+
+
+def reflex_stiffness(limb, l0, fcm, action0: float, h_deg: float = 0.5) -> np.ndarray:
+    """Static stiffness K (J, J) N·m/rad of the reflex at the NBP: K[i, j] = −∂τ_i/∂q_j (model joints).
+
+    Central differences of :func:`reflex_torque` (one-sided, towards the inside, for a DoF whose NBP sits on
+    its range limit). Positive diagonal entries restore.
+    """
+    q0 = np.asarray(limb.target_qpos[limb.free_qadr], np.float64)
+    lo, hi = np.deg2rad(limb.model_range_deg[:, 0]), np.deg2rad(limb.model_range_deg[:, 1])
+    h = np.deg2rad(h_deg)
+    k = np.zeros((len(q0), len(q0)))
+    for j in range(len(q0)):
+        qp, qm = q0.copy(), q0.copy()
+        qp[j] = min(q0[j] + h, hi[j])
+        qm[j] = max(q0[j] - h, lo[j])
+        k[:, j] = -(reflex_torque(limb, l0, fcm, action0, qp)[0] - reflex_torque(limb, l0, fcm, action0, qm)[0]) / (
+            qp[j] - qm[j])
+    return k
+
+
+__all__ = ["basis_coverage", "holding_load", "reflex_stiffness", "reflex_torque"]

@@ -1,0 +1,152 @@
+"""Issue 7, session 3: why ELW (arm), KNW and HPU (leg) are never held by the ``improved`` preset.
+
+Cheap, no learning (the 16-seed ablation shows the learner adds nothing measurable in 20 or 300 trials, so the
+reflex with zero actor weights is what holds or fails). For each limb it prints (Markdown):
+
+1. the target of each hard joint motion in paper and model degrees against the model's range;
+2. the muscles with the largest moment arms about it at the NBP (``joint_sweep``);
+3. the static balance of the reflex alone at the NBP for each set-point rule: net torque per DoF and the
+   diagonal of the reflex stiffness (``reflex_torque``, ``reflex_stiffness``);
+4. a reflex-only hold (zero NGN weights, no exploration, 2 s) from the NBP and from ``--postures`` postures drawn
+   from the *tuning* evaluation seed ``--seed`` (default 1): fraction held per joint and median final error;
+5. for ELW, the static torque on pro_sup along ELW (other joints at the NBP).
+
+    python scripts/diagnose_joints.py --out docs/diagnosis_joints.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from musclerl.analysis.diagnosis import reflex_stiffness, reflex_torque  # noqa: E402
+from musclerl.env import PostureEnv  # noqa: E402
+from musclerl.evaluate import eval_postures, make_rollout  # noqa: E402
+from musclerl.jaxsetup import enable_compilation_cache  # noqa: E402
+from musclerl.limbs.moments import joint_sweep, model_range_paper_deg  # noqa: E402
+from musclerl.physics import make_backend  # noqa: E402
+from musclerl.presets import preset  # noqa: E402
+from musclerl.sweep import build_groups  # noqa: E402
+from musclerl.train import AgentSpec  # noqa: E402
+
+HARD = {"right_arm": ("ELW",), "right_leg": ("KNW", "HPU")}
+CONFIGS = {  # name -> improved-preset overrides (the session-2 preset first)
+    "static, gain 200 (session 2)": {"l0_rule": "static", "ml_gain": 200.0},
+    "static, gain 150": {"l0_rule": "static", "ml_gain": 150.0},
+    "balanced, gain 200": {"l0_rule": "balanced", "ml_gain": 200.0},
+    "balanced, gain 150 (session 3)": {"l0_rule": "balanced", "ml_gain": 150.0},
+}
+
+
+def _fmt(x, d=2):
+    return " ".join(f"{v:+.{d}f}" for v in np.asarray(x, float))
+
+
+def geometry(limb, lines):
+    """Sections 1–2: targets against ranges, the largest moment arms at the NBP."""
+    lines += [f"### {limb.name}", "", "| code | target (paper °) | model range (paper °) | sampled (paper °) |"
+              " largest moment arms at the NBP (cm/rad, + moves the joint positive) |", "|---|---|---|---|---|"]
+    for c in HARD[limb.name]:
+        j = limb.codes.index(c)
+        lo, hi = model_range_paper_deg(limb, c)
+        t = float(limb.table.target[j])
+        at = float(np.clip(t, lo + 1e-3, hi - 1e-3))
+        r = joint_sweep(limb, c, [at]).moment_arm_cm[0]
+        top = np.argsort(-np.abs(r))[:6]
+        arms = ", ".join(f"{limb.muscles[i]} {r[i]:+.2f}" for i in top)
+        s_lo, s_hi = limb.table.sample_range[j]
+        lines.append(f"| {c} | {t:g} | [{lo:.0f}, {hi:.0f}] | [{s_lo:g}, {s_hi:g}] | {arms} |")
+    lines.append("")
+
+
+def statics(limb, groups, lines):
+    """Section 3: net reflex torque at the NBP and stiffness diagonal per set-point rule."""
+    a0 = float(jax.nn.sigmoid(4.0))
+    lines += [f"Reflex alone at the NBP, {limb.name} (model DoFs {', '.join(limb.table.model_joint)}):", "",
+              "| config | net torque at the NBP (N·m) | stiffness diagonal (N·m/rad) |", "|---|---|---|"]
+    for name, g in groups.items():
+        p = jax.tree.map(lambda x: x[0], g.params)
+        l0 = np.asarray(p.l0, np.float64)
+        q0 = limb.target_qpos[limb.free_qadr]
+        net, _ = reflex_torque(limb, l0, p.fcm, a0, q0)
+        k = reflex_stiffness(limb, l0, p.fcm, a0)
+        lines.append(f"| {name} | {_fmt(net)} | {_fmt(np.diag(k), 1)} |")
+    lines.append("")
+
+
+def holds(limb, groups, seed, n, lines):
+    """Section 4: reflex-only holds from the NBP and from tuning postures."""
+    lines += [f"Reflex-only hold, {limb.name}, 2 s, zero weights ({n} postures from tuning seed {seed}):", "",
+              "| config | start | held per joint (" + " ".join(limb.codes) + ") | mean held | median error (°) |",
+              "|---|---|---|---|---|"]
+    for name, g in groups.items():
+        env = PostureEnv(limb, make_backend(limb, "native"), n_envs=n)
+        agent = AgentSpec(g.agent.module, g.agent.config)
+        p = jax.tree.map(lambda x: x[0], g.params)
+        st = g.agent.module.init(g.agent.config, jax.random.PRNGKey(0), n)
+        roll = jax.jit(make_rollout(env, agent))
+        tgt = np.asarray(p.target)
+        for start, p0 in (("NBP", jnp.tile(p.target[None], (n, 1))), ("random", eval_postures(env, p, seed, n))):
+            _, (ang, _) = roll(p, st, p0, jax.random.PRNGKey(seed))
+            err = np.asarray(ang)[-1] - tgt
+            held = np.abs(err) <= 5.0
+            lines.append(f"| {name} | {start} | {' '.join(f'{x:.2f}' for x in held.mean(0))} | "
+                         f"{held.sum(1).mean():.2f} | {_fmt(np.median(err, 0), 1)} |")
+    lines.append("")
+
+
+def elw_curve(limb, g, lines):
+    """Section 5: static pro_sup torque along ELW with the reflex (other joints at the NBP)."""
+    a0 = float(jax.nn.sigmoid(4.0))
+    p = jax.tree.map(lambda x: x[0], g.params)
+    j = limb.codes.index("ELW")
+    lines += ["ELW static torque with the reflex alone (session-3 preset; + presses into full pronation, "
+              "the limit the target sits on):", "", "| ELW (paper °) | net pro_sup torque (N·m) |", "|---|---|"]
+    for elw in (0, 5, 10, 20, 30, 40, 50, 60, 80):
+        paper = np.asarray(limb.table.target, np.float64).copy()
+        paper[j] = elw
+        q = np.asarray(limb.paper_to_qpos(paper), np.float64)[limb.free_qadr]
+        net, _ = reflex_torque(limb, np.asarray(p.l0, np.float64), p.fcm, a0, q)
+        lines.append(f"| {elw} | {net[j]:+.3f} |")
+    lines.append("")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seed", type=int, default=1, help="tuning evaluation seed for the random postures")
+    ap.add_argument("--postures", type=int, default=32)
+    ap.add_argument("--out", type=Path, default=None)
+    a = ap.parse_args(argv)
+    if a.postures < 1:
+        print("error: --postures must be >= 1", file=sys.stderr)
+        return 2
+    enable_compilation_cache()
+    lines = ["# Why ELW, KNW and HPU are not held (issue 7, session 3)", "",
+             f"Generated by `python scripts/diagnose_joints.py` (tuning seed {a.seed}).", ""]
+    for limb_name in HARD:
+        groups = {}
+        for name, over in CONFIGS.items():
+            v = preset("improved", **over)
+            groups[name] = build_groups((limb_name,), ("ngn",), ("ml",), (v.ml_variant,), "native", variant=v)[0]
+        limb = next(iter(groups.values())).env.limb
+        geometry(limb, lines)
+        statics(limb, groups, lines)
+        holds(limb, groups, a.seed, a.postures, lines)
+        if limb_name == "right_arm":
+            elw_curve(limb, groups["balanced, gain 150 (session 3)"], lines)
+    text = "\n".join(lines)
+    print(text)
+    if a.out:
+        a.out.parent.mkdir(parents=True, exist_ok=True)
+        a.out.write_text(text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
