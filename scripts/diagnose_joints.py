@@ -17,6 +17,7 @@ reflex with zero actor weights is what holds or fails). For each limb it prints 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -101,19 +102,47 @@ def holds(limb, groups, seed, n, lines):
     lines.append("")
 
 
+def spare_capacity(limb, paper_deg, j: int, tol: float = 0.02) -> float:
+    """Largest extra torque (N·m, model + direction of DoF ``j``) muscles can add at a posture with the others held."""
+    from scipy.optimize import lsq_linear
+
+    from musclerl.analysis.diagnosis import holding_load
+
+    at = dataclasses.replace(limb)
+    object.__setattr__(at, "target_qpos", np.asarray(limb.paper_to_qpos(paper_deg), np.float64))
+    h = holding_load(at)
+    p = h["per_muscle"].T
+
+    def ok(extra):
+        b = h["required"].copy()
+        b[j] += extra
+        return float(np.abs(p @ lsq_linear(p, b, bounds=(0.0, 1.0)).x - b).max()) <= tol
+
+    if not ok(0.0):
+        return 0.0
+    lo, hi = 0.0, float(np.clip(p[j], 0, None).sum())
+    for _ in range(16):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return lo
+
+
 def elw_curve(limb, g, lines):
     """Section 5: static pro_sup torque along ELW with the reflex (other joints at the NBP)."""
     a0 = float(jax.nn.sigmoid(4.0))
     p = jax.tree.map(lambda x: x[0], g.params)
     j = limb.codes.index("ELW")
     lines += ["ELW static torque with the reflex alone (session-3 preset; + presses into full pronation, "
-              "the limit the target sits on):", "", "| ELW (paper °) | net pro_sup torque (N·m) |", "|---|---|"]
-    for elw in (0, 5, 10, 20, 30, 40, 50, 60, 80):
+              "the limit the target sits on), and the most pronating torque *any* activations in [0, 1] can add "
+              "beyond the load while every other DoF stays balanced (bisection on a constrained least squares):",
+              "", "| ELW (paper °) | net pro_sup torque, reflex (N·m) | spare pronation capacity (N·m) |",
+              "|---|---|---|"]
+    for elw in (0, 5, 10, 15, 20, 25, 30, 40, 50, 60, 80):
         paper = np.asarray(limb.table.target, np.float64).copy()
         paper[j] = elw
         q = np.asarray(limb.paper_to_qpos(paper), np.float64)[limb.free_qadr]
         net, _ = reflex_torque(limb, np.asarray(p.l0, np.float64), p.fcm, a0, q)
-        lines.append(f"| {elw} | {net[j]:+.3f} |")
+        lines.append(f"| {elw} | {net[j]:+.3f} | {spare_capacity(limb, paper, j):.2f} |")
     lines.append("")
 
 
