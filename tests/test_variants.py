@@ -146,6 +146,21 @@ def test_balanced_baseline_is_the_largest_feasible(arm):
         static_activations(arm, lower=1.0)
 
 
+def test_reflex_torque_matches_the_fcm_and_the_holding_load(arm):
+    from musclerl.analysis.diagnosis import reflex_stiffness, reflex_torque
+
+    fcm = make_fcm("ml", arm.n_muscles, arm.n_joints, ml_variant="reflex", ml_gain=150.0, ml_offset=2.0)
+    a0 = float(jax.nn.sigmoid(4.0))
+    l0 = static_setpoints(arm, fcm, a0)
+    net, u = reflex_torque(arm, l0, fcm, a0, arm.target_qpos[arm.free_qadr])
+    dl = jnp.asarray(arm.l0 / l0 - 1.0, jnp.float32)
+    np.testing.assert_allclose(u, a0 * np.asarray(u_max(fcm, jnp.zeros(arm.n_joints), dl)), rtol=1e-4, atol=1e-6)
+    h = holding_load(arm)
+    np.testing.assert_allclose(net, h["per_muscle"].T @ u - h["required"], atol=0.02)
+    k = reflex_stiffness(arm, l0, fcm, a0)
+    assert k.shape == (arm.n_joints, arm.n_joints) and np.all(np.diag(k) > 0)
+
+
 def test_stabilized_counts_by_hand():
     target = np.zeros(2)
     angle = np.zeros((30, 2, 2))  # (S, E, J), control step 0.01 s: strict = last 20 steps
