@@ -8,7 +8,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .limbs import LIMBS
+from .limbs import DEFAULT_INTEGRATOR, DEFAULT_TIMESTEP, LIMBS
 from .physics import BACKENDS
 
 
@@ -57,6 +57,11 @@ class Args:
     """Parallel initial postures feeding one learner (1 as in the paper)."""
     backend: str = "auto"
     """Physics backend: auto, native (MuJoCo C), mjx, warp."""
+    timestep: float = DEFAULT_TIMESTEP
+    """Physics substep in seconds; must divide the 0.01-s control period (0.005: 2 substeps per control step)."""
+    integrator: str = DEFAULT_INTEGRATOR
+    """Physics integrator: euler (the default), rk4 (with --timestep 0.002 it passes the 0.5 deg substep rule of
+    benchmarks/RESULTS.md, at ~10x the cost) or implicitfast."""
     seed: int = 0
     """Master PRNG seed; condition i, learner s uses fold_in(seed, i) split into seeds."""
     out: Path = Path("runs/table2")
@@ -116,6 +121,17 @@ class Args:
         for name in ("seeds", "trials", "envs_per_learner", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
+        from .limbs import INTEGRATORS
+        from .physics import n_substeps_for
+
+        if self.integrator not in INTEGRATORS:
+            raise ValueError(f"--integrator: unknown value {self.integrator!r}; known: {list(INTEGRATORS)}")
+        try:
+            if not self.timestep > 0:
+                raise ValueError(f"must be > 0, got {self.timestep}")
+            n_substeps_for(self.timestep)
+        except ValueError as e:
+            raise ValueError(f"--timestep: {e}") from None
         if self.backend not in BACKENDS:
             raise ValueError(f"--backend: unknown value {self.backend!r}; known: {list(BACKENDS)}")
         if self.resume and self.overwrite:
@@ -136,7 +152,8 @@ def rebuild(args: Args):
     from .sweep import Sweep, build_groups
 
     groups = build_groups(args.limbs, args.algorithms, args.fcms, args.resolved_ml_variants(), args.backend,
-                          args.envs_per_learner, variant=args.variant())
+                          args.envs_per_learner, variant=args.variant(), timestep=args.timestep,
+                          integrator=args.integrator)
     sweep = Sweep(groups, args.trials, args.seeds, args.seed)
     carry = sweep.init()
     shapes = jax.eval_shape(lambda c: sweep._run(c, 0, args.trials)[1], carry)

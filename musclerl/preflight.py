@@ -120,7 +120,8 @@ def estimate(args) -> Estimate:
     from .train import make_train
 
     groups = build_groups(args.limbs, args.algorithms, args.fcms, args.resolved_ml_variants(), args.backend,
-                          args.envs_per_learner, variant=args.variant())
+                          args.envs_per_learner, variant=args.variant(), timestep=args.timestep,
+                          integrator=args.integrator)
     state = logs = scan = 0
     n_figures = 1
     for g in groups:

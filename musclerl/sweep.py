@@ -10,7 +10,7 @@ import numpy as np
 from .agents import ddpg, ngn
 from .env import PostureEnv
 from .feedback import ja_matrix, make_fcm
-from .limbs import load_limb
+from .limbs import DEFAULT_INTEGRATOR, DEFAULT_TIMESTEP, load_limb
 from .physics import make_backend
 from .presets import Variant
 from .train import HISTORY_TRIALS, AgentSpec, Progress, make_train
@@ -66,16 +66,19 @@ def _setpoint(rule: str, env: PostureEnv, params, ngn_B: float = -4.0):
 
 
 def build_groups(limbs, algorithms, fcms, ml_variants, backend="auto", envs_per_learner=1, muscles="paper",
-                 ja_sign=1.0, reward_dt=False, ngn_layout="shared_grid", variant: Variant | None = None) -> list[Group]:
+                 ja_sign=1.0, reward_dt=False, ngn_layout="shared_grid", variant: Variant | None = None,
+                 timestep: float = DEFAULT_TIMESTEP, integrator: str = DEFAULT_INTEGRATOR) -> list[Group]:
     """Environments, agents and stacked FCM params for every (limb, algorithm) pair.
 
+    ``timestep`` (s) and ``integrator`` ("euler" | "rk4" | "implicitfast") set the physics substep
+    (see :func:`musclerl.limbs.load_limb`); the control period stays 0.01 s.
     Each group gets its own physics backend (the native backend keeps per-environment host state).
     ``variant`` (issue 7) sets the NGN knobs, the FCM–ML gain/offset and the l_m0 rule of FCM–ML conditions.
     """
     v = variant or Variant(reward_dt=reward_dt, ngn_layout=ngn_layout)
     groups = []
     for limb_name in limbs:
-        limb = load_limb(limb_name, muscles)
+        limb = load_limb(limb_name, muscles, timestep=timestep, integrator=integrator)
         coef, _ = ja_matrix(limb_name, limb.muscles, limb.codes)
         conds, fcm_params = [], []
         for f in fcms:

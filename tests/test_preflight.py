@@ -152,7 +152,8 @@ FIELDS = {"limbs": st.sampled_from([("right_arm",), ("right_leg",), ("right_arm"
           "ml_variants": st.sampled_from([("printed",), ("reflex",)]),
           "ngn_layout": st.sampled_from(["shared_grid", "per_joint"]), "reward_dt": st.booleans(),
           "seeds": st.integers(1, 4), "trials": st.integers(1, 400), "envs_per_learner": st.integers(1, 3),
-          "seed": st.integers(0, 9)}
+          "seed": st.integers(0, 9), "integrator": st.sampled_from(["euler", "rk4"]),
+          "timestep": st.sampled_from([0.005, 0.002])}
 
 
 def _argv(cfg: dict) -> list[str]:

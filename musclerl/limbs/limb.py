@@ -15,6 +15,19 @@ from .convention import ASSETS, LIMBS, JointTable, LimbConfigError, load_table, 
 
 MUSCLE_SETS = ("paper", "all")
 DEFAULT_TIMESTEP = 0.005
+DEFAULT_INTEGRATOR = "euler"
+INTEGRATORS = {  # name -> MuJoCo integrator (see benchmarks/RESULTS.md, "Physics substep")
+    "euler": mujoco.mjtIntegrator.mjINT_EULER,
+    "rk4": mujoco.mjtIntegrator.mjINT_RK4,
+    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+}
+
+
+def integrator_id(name: str) -> int:
+    """The MuJoCo integrator for ``name`` ("euler" | "rk4" | "implicitfast"); ValueError names a bad one."""
+    if name not in INTEGRATORS:
+        raise ValueError(f"unknown integrator {name!r}; known integrators: {list(INTEGRATORS)}")
+    return int(INTEGRATORS[name])
 
 
 @dataclass(frozen=True, eq=False)
@@ -129,13 +142,15 @@ def load_limb(
     *,
     shoulder_rhythm: bool = False,
     timestep: float = DEFAULT_TIMESTEP,
+    integrator: str = DEFAULT_INTEGRATOR,
     muscle_names: tuple[str, ...] | None = None,
     table_path: str | None = None,
 ) -> Limb:
     """Build limb ``name`` ("right_arm" | "right_leg") with muscle set ``muscles`` ("paper" | "all").
 
     ``muscle_names`` overrides the set with an explicit list of model actuator names.
-    ``timestep`` is the physics substep (s); ``shoulder_rhythm`` keeps the shoulder-girdle couplings;
+    ``timestep`` is the physics substep (s) and ``integrator`` its MuJoCo integrator ("euler" |
+    "rk4" | "implicitfast"; ValueError for another name); ``shoulder_rhythm`` keeps the shoulder-girdle couplings;
     ``table_path`` replaces ``assets/joint_motions.toml``.
     Raises LimbConfigError for an unknown limb, muscle set or muscle name, or a table whose target
     lies outside the model's joint range.
@@ -144,9 +159,13 @@ def load_limb(
         raise LimbConfigError(f"unknown limb {name!r}; known limbs: {list(LIMBS)}")
     if muscles not in MUSCLE_SETS:
         raise LimbConfigError(f"unknown muscle set {muscles!r}; known sets: {list(MUSCLE_SETS)}")
+    integ = integrator_id(integrator)
+    if not (isinstance(timestep, int | float) and np.isfinite(timestep) and timestep > 0):
+        raise ValueError(f"timestep must be a positive number of seconds, got {timestep!r}")
     table = load_table(name) if table_path is None else load_table(name, table_path)
     wanted = list(muscle_names) if muscle_names is not None else (_paper_muscles(name) if muscles == "paper" else None)
-    model, render, kept, couplings = build_models(table, wanted, shoulder_rhythm=shoulder_rhythm, timestep=timestep)
+    model, render, kept, couplings = build_models(table, wanted, shoulder_rhythm=shoulder_rhythm, timestep=timestep,
+                                                   integrator=integ)
     free_qadr = np.array([model.joint(j).qposadr[0] for j in table.model_joint])
     free_dadr = np.array([model.joint(j).dofadr[0] for j in table.model_joint])
     rng = np.rad2deg(np.array([model.joint(j).range for j in table.model_joint]))
