@@ -5,8 +5,10 @@ Euler 0.005 s). Here the ``improved`` preset (ACRL-NGN + FCM-ML) is trained on b
 (``--train-physics``, default Euler 0.005 s), then the SAME trained learners are evaluated, exploration off
 and no learning, from the same fresh postures (``--eval-seed``) under each ``--eval-physics``. Reported per
 limb and evaluation physics: joint motions within ±5° at the end of the 2-s evaluation (mean over postures per
-seed; mean, median and bootstrap 95 % CI over seeds), per-joint hold rates, and the per-posture difference in
-final joint angles (paper convention, degrees) of every physics against ``--ref`` (default RK4 0.002 s).
+seed; mean, median and bootstrap 95 % CIs over seeds and over postures), per-joint hold rates, and the
+per-posture difference in final joint angles (paper convention, degrees) of every physics against ``--ref``
+(default RK4 0.002 s). ``--out`` gets substep_outcome.md/.json and final_angles.npz (per limb and physics,
+(seeds, postures, J) degrees).
 
     python benchmarks/substep_outcome.py --seeds 16 --trials 20 --out benchmarks/results/substep_outcome
 
@@ -112,13 +114,17 @@ def summarise(groups, angles_by_phys, resets_by_phys, control_dt, ref_label):
             per_seed = ev["final"].mean(axis=1)
             diff = np.abs(a[:, -1] - ref[:, -1])  # (S, E, J) deg, final angles
             paired = per_seed - ref_ev["final"].mean(axis=1)
+            # the learners of a group act almost alike, so the spread over the sampled postures matters too
+            paired_post = (ev["final"] - ref_ev["final"]).mean(axis=0)  # (E,) per posture, mean over seeds
             out.append({
                 "limb": g.limb, "physics": lab, "n_seeds": int(a.shape[0]), "n_postures": int(a.shape[2]),
                 "count_mean": float(per_seed.mean()), "count_median": float(np.median(per_seed)),
                 "count_ci": bootstrap_ci(per_seed), "strict_mean": float(ev["strict"].mean()),
                 "all5": float(np.mean(ev["final"] >= 5)),
                 "per_joint": [float(x) for x in ev["per_joint"].mean(axis=(0, 1))],
+                "count_ci_postures": bootstrap_ci(ev["final"].mean(axis=0)),
                 "vs_ref_count_diff": float(paired.mean()), "vs_ref_count_diff_ci": bootstrap_ci(paired),
+                "vs_ref_count_diff_ci_postures": bootstrap_ci(paired_post),
                 "vs_ref_angle_max": float(diff.max()), "vs_ref_angle_median": float(np.median(diff)),
                 "vs_ref_angle_p95": float(np.quantile(diff, 0.95)),
                 "vs_ref_held_angle_max": float(diff[ref_ev["per_joint"]].max()) if ref_ev["per_joint"].any() else None,
@@ -132,23 +138,29 @@ def summarise(groups, angles_by_phys, resets_by_phys, control_dt, ref_label):
 
 def markdown(rows, ref_label, meta) -> str:
     """The outcome table as Markdown."""
-    head = ("| limb | eval physics | count mean [95% CI] | median | strict mean | all 5 | hold rate per joint "
-            f"| Δcount vs ref [95% CI] | abs Δθ_final vs {ref_label}: max / p95 / median (deg) | same, joints held "
-            "under ref: max / median (deg) | hold flips vs ref "
-            "| NaN resets |")
+    head = ("| limb | eval physics | count mean [95% CI seeds; postures] | median | strict mean | all 5 "
+            "| hold rate per joint | Δcount vs ref [95% CI seeds; postures] "
+            f"| abs Δθ_final vs {ref_label}: max / p95 / median (deg) "
+            "| same, joints held under ref: max / median (deg) | hold flips vs ref | NaN resets |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
+
+    def ci(x, fmt):
+        return f"{x[0]:{fmt}}, {x[1]:{fmt}}"
+
     for r in rows:
-        lo, hi = r["count_ci"]
-        dlo, dhi = r["vs_ref_count_diff_ci"]
         held = ("-" if r["vs_ref_held_angle_max"] is None
                 else f"{r['vs_ref_held_angle_max']:.2f} / {r['vs_ref_held_angle_median']:.4f}")
-        lines.append(
-            f"| {r['limb'].replace('right_', '')} | {r['physics']} | {r['count_mean']:.2f} [{lo:.2f}, {hi:.2f}] | "
-            f"{r['count_median']:.2f} | {r['strict_mean']:.2f} | {r['all5']:.2f} | "
-            + " ".join(f"{c} {x:.2f}" for c, x in zip(r["codes"], r["per_joint"], strict=True))
-            + f" | {r['vs_ref_count_diff']:+.3f} [{dlo:+.3f}, {dhi:+.3f}] | {r['vs_ref_angle_max']:.2f} / "
-            f"{r['vs_ref_angle_p95']:.3f} / {r['vs_ref_angle_median']:.4f} | {held} | {r['vs_ref_hold_flips']:.3f} | "
-            f"{r['nan_resets']} |")
+        cells = [
+            r["limb"].replace("right_", ""), r["physics"],
+            f"{r['count_mean']:.2f} [{ci(r['count_ci'], '.2f')}; {ci(r['count_ci_postures'], '.2f')}]",
+            f"{r['count_median']:.2f}", f"{r['strict_mean']:.2f}", f"{r['all5']:.2f}",
+            " ".join(f"{c} {x:.2f}" for c, x in zip(r["codes"], r["per_joint"], strict=True)),
+            f"{r['vs_ref_count_diff']:+.3f} [{ci(r['vs_ref_count_diff_ci'], '+.3f')}; "
+            f"{ci(r['vs_ref_count_diff_ci_postures'], '+.3f')}]",
+            f"{r['vs_ref_angle_max']:.2f} / {r['vs_ref_angle_p95']:.3f} / {r['vs_ref_angle_median']:.4f}",
+            held, f"{r['vs_ref_hold_flips']:.3f}", str(r["nan_resets"]),
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
     lines.append("")
     lines.append(
         f"Trained: `improved` ACRL-NGN + FCM-ML, {meta['seeds']} seeds from --train-seed {meta['train_seed']}, "
@@ -206,6 +218,9 @@ def main(argv=None) -> int:
         a.out.mkdir(parents=True, exist_ok=True)
         (a.out / "substep_outcome.md").write_text(md + "\n")
         (a.out / "substep_outcome.json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=1))
+        final = {f"{g.limb}|{k}": angles[k][g.name][0][:, -1] for g in groups for k in angles}  # (S, E, J) deg
+        np.savez_compressed(a.out / "final_angles.npz", **final,
+                            **{f"{g.limb}|target": np.asarray(g.params.target[0]) for g in groups})
     return 0
 
 

@@ -26,13 +26,22 @@ class MJXBackend:
         self.model = model
         self.n_substeps = n_substeps_for(model.opt.timestep, control_dt)
         self.mx = mjx.put_model(model, impl=impl)
-        self._d0 = mjx.make_data(self.mx, impl=impl)
+        # MJX-Warp's make_data takes only the host MjModel (it sizes Warp's buffers from it).
+        self._d0 = mjx.make_data(model if impl == "warp" else self.mx, impl=impl)
+        if impl == "warp":
+            # MJX-Warp has no ``transmission``: a muscle's length is its tendon's length times its gear.
+            if not all(t == mujoco.mjtTrn.mjTRN_TENDON for t in model.actuator_trntype):
+                raise ValueError("the warp backend needs every actuator to act through a tendon")
+            self._trn_tendon = jnp.asarray(model.actuator_trnid[:, 0])
+            self._trn_gear = jnp.asarray(model.actuator_gear[:, 0], jnp.float32)
 
     def _lengths(self, d):
         mjx = self._mjx
         d = mjx.kinematics(self.mx, d)
         d = mjx.com_pos(self.mx, d)
         d = mjx.tendon(self.mx, d)
+        if self.impl == "warp":
+            return d.ten_length[..., self._trn_tendon] * self._trn_gear
         d = mjx.transmission(self.mx, d)
         return d.actuator_length
 
