@@ -88,3 +88,29 @@ def test_native_backend_integrates_with_the_models_integrator():
         np.testing.assert_allclose(got, ref, atol=1e-3)  # degrees
         runs[integ] = got
     assert np.abs(runs["euler"] - runs["rk4"]).max() > 0.05  # the integrator really changed
+
+
+def test_run_config_carries_the_physics_into_the_groups(monkeypatch):
+    """What the CLI saves (run_config) rebuilds the same physics: Args(**saved) -> cli.rebuild -> build_groups."""
+    from musclerl import sweep
+
+    saved = cli.Args(limbs=("right_leg",), algorithms=("ngn",), fcms=("none",), integrator="rk4",
+                     timestep=0.002).run_config()
+    assert saved["integrator"] == "rk4" and saved["timestep"] == 0.002
+    a = cli.Args(**{k: tuple(v) if isinstance(v, list) else v for k, v in saved.items()})
+    built = []
+
+    class Stop(Exception):
+        pass
+
+    def capture(*args, **kw):
+        built.append(real(*args, **kw))
+        raise Stop  # nothing to compile
+
+    real = sweep.build_groups
+    monkeypatch.setattr(sweep, "build_groups", capture)
+    with pytest.raises(Stop):
+        cli.rebuild(a)
+    g = built[0][0]
+    assert g.env.limb.model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+    assert g.env.backend.n_substeps == 5 and g.env.control_dt == pytest.approx(0.01)
