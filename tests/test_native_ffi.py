@@ -89,6 +89,10 @@ def test_impl_choice_and_build_failure(monkeypatch, tmp_path):
     assert not list(tmp_path.rglob("*.so"))  # nothing half-built left behind
 
 
+def _compile_step(be, s, ctrl):
+    return jax.jit(be.step).lower(s, ctrl).compile()
+
+
 def test_compiled_step_outlives_its_backend(arm):
     """An executable compiled from a backend keeps working after the backend object is collected."""
     import gc
@@ -97,7 +101,7 @@ def test_compiled_step_outlives_its_backend(arm):
     q0, ctrl = _inputs(arm, 2)
     be = NativeBackend(arm.model, impl="ffi")
     s = be.init(jnp.asarray(q0))
-    step = jax.jit(lambda s, u: be.step(s, u)).lower(s, ctrl).compile()
+    step = _compile_step(be, s, ctrl)
     ref = step(s, ctrl)
     alive = weakref.ref(be)
     del be

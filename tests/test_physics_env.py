@@ -7,6 +7,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+from rollouts import scan_rollout
 
 from musclerl.env import PostureEnv, reward_fn
 from musclerl.feedback import make_fcm
@@ -24,25 +25,13 @@ def _postures(lb, n, seed=0):
     return np.asarray(lb.paper_to_qpos(p), np.float64)
 
 
-def _scan(backend, q0, ctrl, steps):
-    @jax.jit
-    def run(q0):
-        def body(s, _):
-            s = backend.step(s, ctrl)
-            return s, (s.qpos, s.length)
-
-        return jax.lax.scan(body, backend.init(q0), None, length=steps)[1]
-
-    return run(q0)
-
-
 @pytest.mark.parametrize("limb", ["right_arm", "right_leg"])
 def test_native_equals_mujoco_c(limb):
     lb = load_limb(limb, "all")
     be = make_backend(lb, "native")
     q0 = _postures(lb, 3)
     ctrl = np.random.default_rng(1).uniform(0, 1, (3, lb.n_muscles)).astype(np.float32)
-    qs, ls = _scan(be, q0, ctrl, 20)
+    qs, ls = scan_rollout(be, q0, ctrl, 20)
     d = mujoco.MjData(lb.model)
     for b in range(3):
         mujoco.mj_resetData(lb.model, d)
@@ -64,8 +53,8 @@ def test_mjx_agrees_with_native(limb, muscles):
     lb = load_limb(limb, muscles)
     q0 = _postures(lb, 3, seed=2)
     ctrl = jnp.asarray(np.random.default_rng(3).uniform(0, 0.2, (3, lb.n_muscles)), jnp.float32)
-    qn, ln = _scan(make_backend(lb, "native"), q0, ctrl, 20)
-    qm, lm = _scan(make_backend(lb, "mjx"), q0, ctrl, 20)
+    qn, ln = scan_rollout(make_backend(lb, "native"), q0, ctrl, 20)
+    qm, lm = scan_rollout(make_backend(lb, "mjx"), q0, ctrl, 20)
     err_deg = np.rad2deg(np.abs(np.asarray(qn) - np.asarray(qm))[..., lb.free_qadr])
     assert err_deg.max() < 0.5, err_deg.max(axis=(0, 1))
     assert np.abs(np.asarray(ln) - np.asarray(lm)).max() < 5e-3

@@ -3,10 +3,10 @@
 
 import importlib.metadata as md
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from rollouts import scan_rollout
 
 from musclerl.limbs import load_limb
 from musclerl.physics import make_backend, warp_available
@@ -18,18 +18,6 @@ pytestmark = pytest.mark.skipif(
 
 def test_mujoco_warp_matches_mujoco_release():
     assert md.version("mujoco-warp") == md.version("mujoco")
-
-
-def _scan(backend, q0, ctrl, steps):
-    @jax.jit
-    def run(q0):
-        def body(s, _):
-            s = backend.step(s, ctrl)
-            return s, (s.qpos, s.length)
-
-        return jax.lax.scan(body, backend.init(q0), None, length=steps)[1]
-
-    return run(q0)
 
 
 @pytest.mark.parametrize("limb", ["right_arm", "right_leg"])
@@ -45,8 +33,8 @@ def test_warp_agrees_with_native(limb):
     ctrl = jnp.asarray(np.random.default_rng(3).uniform(0, 0.2, (3, lb.n_muscles)), jnp.float32)
     be = make_backend(lb, "warp")
     assert be.name == "warp"
-    qn, ln = _scan(make_backend(lb, "native"), q0, ctrl, 20)
-    qw, lw = _scan(be, q0, ctrl, 20)
+    qn, ln = scan_rollout(make_backend(lb, "native"), q0, ctrl, 20)
+    qw, lw = scan_rollout(be, q0, ctrl, 20)
     err_deg = np.rad2deg(np.abs(np.asarray(qn) - np.asarray(qw))[..., lb.free_qadr])
     assert err_deg.max() < 0.05, err_deg.max(axis=(0, 1))
     assert np.abs(np.asarray(ln) - np.asarray(lw)).max() < 1e-5

@@ -12,6 +12,7 @@
 // starts from those stages (mj_step2) when its input is the state returned last, and rewrites the
 // state and recomputes them otherwise. Divergence (non-finite or > 1e10 input, a MuJoCo bad-state
 // warning, or a clock that did not advance) returns NaN for that environment only.
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -242,6 +243,17 @@ void StepOne(const mjModel* m, int nsub, Pool& p, const Io& io, int64_t i, bool 
   p.st[i] = *ot;
 }
 
+// Mark environment i as diverged: NaN outputs, and its state row rewritten at its next call.
+void Fail(const mjModel* m, Pool& p, const Io& io, int64_t i) {
+  const float nan = std::nanf("");
+  std::fill(io.oq + i * m->nq, io.oq + (i + 1) * m->nq, nan);
+  std::fill(io.ov + i * m->nv, io.ov + (i + 1) * m->nv, nan);
+  std::fill(io.oa + i * m->na, io.oa + (i + 1) * m->na, nan);
+  std::fill(io.ol + i * m->nu, io.ol + (i + 1) * m->nu, nan);
+  io.ot[i] = nan;
+  p.valid[i] = 0;
+}
+
 void MaybePause() {
   if (g_pause_at <= 0) return;
   const int64_t n = ++g_calls;
@@ -274,7 +286,13 @@ ffi::Error StepImpl(ffi::Buffer<ffi::F32> qpos, ffi::Buffer<ffi::F32> qvel, ffi:
   std::lock_guard<std::mutex> lk(e->mu);
   Pool* p = GetPool(*e, n);
   const int nsub = e->nsub;
-  e->workers->Run(static_cast<int>(n), [&](int i) { StepOne(m, nsub, *p, io, i, advance); });
+  e->workers->Run(static_cast<int>(n), [&](int i) {
+    try {
+      StepOne(m, nsub, *p, io, i, advance);
+    } catch (...) {  // mju_error under Python's mujoco throws; that environment diverged, the others go on
+      Fail(m, *p, io, i);
+    }
+  });
   return ffi::Error::Success();
 }
 
