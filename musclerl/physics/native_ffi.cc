@@ -183,6 +183,17 @@ void Round(mjtNum* x, float* out, int n) {
   }
 }
 
+// Mark environment i as diverged: NaN outputs, and its state row rewritten at its next call.
+void Fail(const mjModel* m, Pool& p, const Io& io, int64_t i) {
+  const float nan = std::nanf("");
+  std::fill(io.oq + i * m->nq, io.oq + (i + 1) * m->nq, nan);
+  std::fill(io.ov + i * m->nv, io.ov + (i + 1) * m->nv, nan);
+  std::fill(io.oa + i * m->na, io.oa + (i + 1) * m->na, nan);
+  std::fill(io.ol + i * m->nu, io.ol + (i + 1) * m->nu, nan);
+  io.ot[i] = nan;
+  p.valid[i] = 0;
+}
+
 // One control step of environment i.
 void StepOne(const mjModel* m, int nsub, Pool& p, const Io& io, int64_t i, bool advance) {
   const int nq = m->nq, nv = m->nv, na = m->na, nu = m->nu;
@@ -229,29 +240,14 @@ void StepOne(const mjModel* m, int nsub, Pool& p, const Io& io, int64_t i, bool 
     reset = (BadWarnings(d) > bad0) || clock;
   }
   if (reset) {
-    const float nan = std::nanf("");
-    std::fill(oq, oq + nq, nan);
-    std::fill(ov, ov + nv, nan);
-    std::fill(oa, oa + na, nan);
-    std::fill(ol, ol + nu, nan);
-    *ot = nan;
+    Fail(m, p, io, i);
+    return;
   }
-  p.valid[i] = !reset;
+  p.valid[i] = 1;
   std::memcpy(p.sq.data() + i * nq, oq, sizeof(float) * nq);
   std::memcpy(p.sv.data() + i * nv, ov, sizeof(float) * nv);
   std::memcpy(p.sa.data() + i * na, oa, sizeof(float) * na);
   p.st[i] = *ot;
-}
-
-// Mark environment i as diverged: NaN outputs, and its state row rewritten at its next call.
-void Fail(const mjModel* m, Pool& p, const Io& io, int64_t i) {
-  const float nan = std::nanf("");
-  std::fill(io.oq + i * m->nq, io.oq + (i + 1) * m->nq, nan);
-  std::fill(io.ov + i * m->nv, io.ov + (i + 1) * m->nv, nan);
-  std::fill(io.oa + i * m->na, io.oa + (i + 1) * m->na, nan);
-  std::fill(io.ol + i * m->nu, io.ol + (i + 1) * m->nu, nan);
-  io.ot[i] = nan;
-  p.valid[i] = 0;
 }
 
 void MaybePause() {
