@@ -38,12 +38,13 @@ def make_rollout(
     def rollout(params: EnvParams, agent_state, paper_deg, key):
         s0 = env.reset_to(params, paper_deg)
 
-        def step(s, k):
-            action, _ = agent.act(agent_state, s.obs, k, explore)
+        def step(s, xs):
+            k, noise = xs
+            action, _ = agent.act(agent_state, s.obs, k, explore, noise=noise)
             s2 = env.step(params, s, action)
             return s2, record(s2)
 
-        s, trace = jax.lax.scan(step, s0, jax.random.split(key, steps))
+        s, trace = jax.lax.scan(step, s0, agent.step_inputs(key, steps, env.n_envs))
         if include_initial:
             trace = jax.tree.map(lambda f, x: jnp.concatenate([f[None], x], 0), record(s0), trace)
         return s, trace

@@ -55,8 +55,21 @@ class AgentSpec:
     def init(self, key, n_envs):
         return self.module.init(self.config, key, n_envs)
 
-    def act(self, state, obs, key, explore=True):
-        return self.module.act(self.config, state, obs, key, explore)
+    def act(self, state, obs, key, explore=True, noise=None):
+        if noise is None:
+            return self.module.act(self.config, state, obs, key, explore)
+        return self.module.act(self.config, state, obs, key, explore, noise=noise)
+
+    def step_inputs(self, key, steps: int, n_envs: int):
+        """Scan inputs for ``steps`` control steps: ``(keys (S,), noise (S, E, M) or None)``.
+
+        ``noise`` is the module's ``draw_noise`` for every step key, drawn at once before the step loop (the
+        same numbers ``act`` would draw from each key); None for a module without ``draw_noise``.
+        """
+        keys = jax.random.split(key, steps)
+        draw = getattr(self.module, "draw_noise", None)
+        noise = None if draw is None else jax.vmap(lambda k: draw(self.config, k, n_envs))(keys)
+        return keys, noise
 
     def update(self, state, obs, action, aux, reward, next_obs, done):
         return self.module.update(self.config, state, obs, action, aux, reward, next_obs, done)
@@ -108,15 +121,16 @@ def make_train(
         k_reset, k_steps = jax.random.split(key)
         s0 = env.reset(params, k_reset)
 
-        def control_step(carry, k):
+        def control_step(carry, xs):
             s, a_state, ret = carry
-            action, aux = agent.act(a_state, s.obs, k)
+            k, noise = xs
+            action, aux = agent.act(a_state, s.obs, k, noise=noise)
             s2 = env.step(params, s, action)
             a_state, _ = agent.update(a_state, s.obs, action, aux, s2.reward, s2.obs, s2.done)
             return (s2, a_state, ret + s2.reward), (s2.angle, s2.u)
 
         carry0 = (s0, agent_state, jnp.zeros(env.n_envs))
-        (s, agent_state, ret), (angle, u) = jax.lax.scan(control_step, carry0, jax.random.split(k_steps, steps))
+        (s, agent_state, ret), (angle, u) = jax.lax.scan(control_step, carry0, agent.step_inputs(k_steps, steps, env.n_envs))
         within = jnp.abs(params.target - angle) <= STABLE_DEG  # (S, E, J)
         log = TrialLog(
             final_angle=s.angle,

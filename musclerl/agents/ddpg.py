@@ -191,8 +191,14 @@ def init(config: DDPGConfig, key: jax.Array, n_envs: int = 1) -> DDPGState:
     )
 
 
+def draw_noise(config: DDPGConfig, key: jax.Array, n_envs: int) -> jax.Array:
+    """The standard-normal exploration draw (n_envs, M) float32 that :func:`act` makes from ``key``."""
+    return jax.random.normal(key, (n_envs, config.n_muscles), jnp.float32)
+
+
 def act(
-    config: DDPGConfig, state: DDPGState, obs: jax.Array, key: jax.Array, explore: bool | jax.Array = True
+    config: DDPGConfig, state: DDPGState, obs: jax.Array, key: jax.Array, explore: bool | jax.Array = True,
+    noise: jax.Array | None = None,
 ) -> tuple[jax.Array, dict[str, jax.Array]]:
     """Actions for E envs.
 
@@ -202,6 +208,7 @@ def act(
         obs: (E, D) float32 observations.
         key: PRNG key for the exploration noise.
         explore: if true (Python or traced bool), add N(0, state.noise_std^2) and clip to [0, 1].
+        noise: optional (E, M) :func:`draw_noise` for ``key``, drawn beforehand (then ``key`` is not used).
 
     Returns:
         action: (E, M) activation fractions in [0, 1].
@@ -209,7 +216,8 @@ def act(
     """
     actor, _ = _nets(config)
     mean = actor.apply(state.actor, obs)
-    noisy = jnp.clip(mean + state.noise_std * jax.random.normal(key, mean.shape, mean.dtype), 0.0, 1.0)
+    n = jax.random.normal(key, mean.shape, mean.dtype) if noise is None else noise
+    noisy = jnp.clip(mean + state.noise_std * n, 0.0, 1.0)
     action = jnp.where(explore, noisy, mean)
     return action, {"mean": mean, "noise_std": state.noise_std}
 

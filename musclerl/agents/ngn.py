@@ -42,6 +42,8 @@ import flax.struct
 import jax
 import jax.numpy as jnp
 
+from .fastrandom import fused_uniform
+
 _LAYOUTS = ("shared_grid", "per_joint")
 _TRACES = ("exact", "euler")
 
@@ -143,27 +145,41 @@ def centres(config: NGNConfig) -> tuple[jax.Array, jax.Array]:
     return ca.reshape(-1), cv.reshape(-1)
 
 
-def log_bases(config: NGNConfig, obs: jax.Array) -> jax.Array:
-    """Unnormalised log-bases log B_i(s). obs (..., D) → (..., G²) for shared_grid, (..., J, G²) per_joint."""
+def _axis_logits(config: NGNConfig, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Log-basis terms per grid axis: α (..., J, G) over the angle centres, β (..., J, G) over the velocity ones.
+
+    log B_i = α[ia] + β[iv] with i = ia·G + iv (per joint; summed over joints for ``shared_grid``): the Gaussian
+    factorises over the two axes of each grid, so the G² bases need only 2·G squared distances per joint.
+    """
     j = config.n_joints
     obs = jnp.asarray(obs, jnp.float32)
-    dth, dthd = obs[..., :j], obs[..., j : 2 * j]
-    ca, cv = centres(config)
-    za = (dth[..., :, None] - ca) / config.sigma_angle  # (..., J, G²)
-    zv = (dthd[..., :, None] - cv) / config.sigma_vel
-    per = -(za * za + zv * zv)  # (..., J, G²)
-    return per.sum(axis=-2) if config.layout == "shared_grid" else per
+    lin = jnp.linspace(-1.0, 1.0, config.grid, dtype=jnp.float32)
+    za = (obs[..., :j, None] - config.span_angle * lin) / config.sigma_angle  # (..., J, G)
+    zv = (obs[..., j : 2 * j, None] - config.span_vel * lin) / config.sigma_vel
+    return -(za * za), -(zv * zv)
+
+
+def log_bases(config: NGNConfig, obs: jax.Array) -> jax.Array:
+    """Unnormalised log-bases log B_i(s). obs (..., D) → (..., G²) for shared_grid, (..., J, G²) per_joint."""
+    la, lv = _axis_logits(config, obs)
+    if config.layout == "shared_grid":
+        la, lv = la.sum(axis=-2), lv.sum(axis=-2)
+    return (la[..., :, None] + lv[..., None, :]).reshape(*la.shape[:-1], -1)
 
 
 def basis(config: NGNConfig, obs: jax.Array) -> jax.Array:
     """Normalised bases b(s). obs (..., D) [deg, deg/s, ...] → (..., K), float32.
 
     shared_grid: Σ_i b_i = 1. per_joint: each joint's block of G² sums to 1 (features concatenated).
-    Computed with a softmax over log-bases (logsumexp), so it never underflows to 0/0.
+    Since log B_i = α[ia] + β[iv], b_i = softmax(α)[ia] · softmax(β)[iv] exactly; each softmax subtracts its
+    maximum (logsumexp), so states far from every centre never underflow to 0/0.
     """
-    lb = log_bases(config, obs)
-    b = jax.nn.softmax(lb, axis=-1)
-    return b if config.layout == "shared_grid" else b.reshape(*b.shape[:-2], -1)
+    la, lv = _axis_logits(config, obs)
+    if config.layout == "shared_grid":
+        la, lv = la.sum(axis=-2), lv.sum(axis=-2)
+    b = jax.nn.softmax(la, axis=-1)[..., :, None] * jax.nn.softmax(lv, axis=-1)[..., None, :]
+    lead = b.shape[:-3] if config.layout == "per_joint" else b.shape[:-2]
+    return b.reshape(*lead, -1)
 
 
 def value(config: NGNConfig, state: NGNState, obs: jax.Array) -> jax.Array:
@@ -176,14 +192,26 @@ def actor(config: NGNConfig, state: NGNState, obs: jax.Array) -> jax.Array:
     return basis(config, obs) @ state.w
 
 
+def draw_noise(config: NGNConfig, key: jax.Array, n_envs: int) -> jax.Array:
+    """The exploration draw n ~ U(0, 1), (n_envs, M) float32, that :func:`act` makes from ``key``.
+
+    The trainer draws a whole trial's worth at once (``vmap`` over the step keys) and passes each step's
+    draw to :func:`act` as ``noise``: the same numbers as drawing inside the step, but materialised once
+    (drawn inside the step, XLA fuses the hash into the actor update and recomputes it per basis function).
+    """
+    return fused_uniform(key, (n_envs, config.n_muscles))
+
+
 def act(
-    config: NGNConfig, state: NGNState, obs: jax.Array, key: jax.Array, explore: bool | jax.Array = True
+    config: NGNConfig, state: NGNState, obs: jax.Array, key: jax.Array, explore: bool | jax.Array = True,
+    noise: jax.Array | None = None,
 ) -> tuple[jax.Array, dict]:
     """Activation fractions for a batch of envs.
 
     Args:
       obs: (E, D) observations. key: PRNG key. explore: if False the σ(s)·n_m term is zero (and the
         recorded noise is zero, so a following :func:`update` leaves w unchanged); may be traced.
+      noise: optional (E, M) :func:`draw_noise` for ``key``, drawn beforehand (then ``key`` is not used).
     Returns:
       action (E, M) in [0, 1] = sig(−A(a_m + σ n_m) − B), and aux dict with ``noise`` (E, M) = n − noise_offset,
       n ~ U(0,1) (zero if not exploring), ``basis`` (E, K), ``value`` (E,) V(s), ``sigma`` (E,) σ(s),
@@ -193,7 +221,7 @@ def act(
     v = b @ state.v
     a = b @ state.w
     sigma = exploration_scale(config, v)
-    noise = jax.random.uniform(key, a.shape, jnp.float32) - config.noise_offset
+    noise = (fused_uniform(key, a.shape) if noise is None else noise) - config.noise_offset
     noise = jnp.where(jnp.asarray(explore), noise, jnp.zeros_like(noise))
     action = jax.nn.sigmoid(-config.A * (a + sigma[..., None] * noise) - config.B)
     return action, {"noise": noise, "basis": b, "value": v, "sigma": sigma, "actor": a}
@@ -236,7 +264,7 @@ def update(
     Args:
       obs, next_obs: (E, D) states s(t), s(t+Δt) (next_obs pre-reset). action: (E, M), unused (the
         actor update uses the exploration noise ``aux["noise"]``; kept for API parity with DDPG).
-      aux: the dict returned by :func:`act` for ``obs``. reward: (E,) r(s(t)). done: (E,) bool.
+      aux: the dict returned by :func:`act` for ``obs`` (its ``noise``; its ``basis`` if present is reused). reward: (E,) r(s(t)). done: (E,) bool.
     Order: δ (with the pre-update weights) → trace e ← step(e, b(s)) → v += α_V·mean_E(δ e),
       w += α_a·mean_E(δ σ(s) b(s) ⊗ n) (n as recorded: centred if noise_offset ≠ 0) →
       traces of done envs reset to 0.
@@ -244,7 +272,7 @@ def update(
       (new state, info) with info ``td_error`` (E,) and ``value`` (E,) V(s).
     """
     del action
-    b = basis(config, obs)  # (E, K)
+    b = aux["basis"] if "basis" in aux else basis(config, obs)  # (E, K), as act computed it for obs
     v_s = b @ state.v
     v_next = value(config, state, next_obs)
     delta = td_error(config, reward, v_s, v_next)  # (E,)
@@ -266,6 +294,7 @@ __all__ = [
     "as_arrays",
     "basis",
     "centres",
+    "draw_noise",
     "exploration_scale",
     "init",
     "log_bases",

@@ -1,0 +1,57 @@
+"""The fused Threefry draw equals jax.random.uniform bit for bit; the trainer's pre-drawn noise equals act's own."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from musclerl.agents import ngn
+from musclerl.agents.fastrandom import fused_uniform
+
+
+@pytest.mark.parametrize("key", [jax.random.PRNGKey(0), jax.random.PRNGKey(2**31 - 7), jax.random.key(7),
+                                 jax.random.split(jax.random.PRNGKey(3), 5)[4]])
+@pytest.mark.parametrize("shape", [(1, 20), (30, 1, 20), (7,), (3, 4, 5)])
+def test_fused_uniform_is_jax_uniform(key, shape):
+    ref = jax.random.uniform(key, shape, jnp.float32)
+    got = jax.jit(fused_uniform, static_argnums=1)(key, shape)
+    np.testing.assert_array_equal(np.asarray(got), np.asarray(ref))
+
+
+def test_fused_uniform_under_vmap_and_other_impls():
+    keys = jax.random.split(jax.random.PRNGKey(9), 30)
+    ref = jax.vmap(lambda k: jax.random.uniform(k, (1, 20)))(keys)
+    got = jax.jit(jax.vmap(lambda k: fused_uniform(k, (1, 20))))(keys)
+    np.testing.assert_array_equal(np.asarray(got), np.asarray(ref))
+    rbg = jax.random.key(1, impl="rbg")  # not Threefry: falls back to jax.random.uniform
+    np.testing.assert_array_equal(np.asarray(fused_uniform(rbg, (4, 3))), np.asarray(jax.random.uniform(rbg, (4, 3))))
+
+
+def test_predrawn_noise_gives_the_same_action_as_drawing_inside_act():
+    cfg = ngn.NGNConfig(n_muscles=6, n_joints=2, grid=3, noise_offset=0.5)
+    st = ngn.init(cfg, jax.random.key(0), 4)
+    st = st.replace(w=jax.random.normal(jax.random.key(1), st.w.shape))
+    obs = jax.random.normal(jax.random.key(2), (4, 2 * 2 + 2 * 6)) * 20
+    key = jax.random.key(3)
+    a1, aux1 = ngn.act(cfg, st, obs, key)
+    a2, aux2 = ngn.act(cfg, st, obs, jax.random.key(99), noise=ngn.draw_noise(cfg, key, 4))
+    np.testing.assert_array_equal(np.asarray(a1), np.asarray(a2))
+    np.testing.assert_array_equal(np.asarray(aux1["noise"]), np.asarray(aux2["noise"]))
+
+
+@pytest.mark.parametrize("layout", ["shared_grid", "per_joint"])
+def test_factorised_basis_matches_the_direct_sum(layout):
+    """b_i = softmax(α)[ia]·softmax(β)[iv] against the O(J·G²) definition, in float64 numpy."""
+    cfg = ngn.NGNConfig(n_muscles=3, n_joints=5, layout=layout)
+    rng = np.random.default_rng(0)
+    obs = np.concatenate([rng.uniform(-150, 150, (64, 5)), rng.uniform(-900, 900, (64, 5)),
+                          rng.normal(size=(64, 6))], 1).astype(np.float32)
+    lin = np.linspace(-1, 1, cfg.grid)
+    ca, cv = (x.ravel() for x in np.meshgrid(cfg.span_angle * lin, cfg.span_vel * lin, indexing="ij"))
+    o = obs.astype(np.float64)
+    per = -(((o[:, :5, None] - ca) / cfg.sigma_angle) ** 2 + ((o[:, 5:10, None] - cv) / cfg.sigma_vel) ** 2)
+    lb = per.sum(1) if layout == "shared_grid" else per
+    ref = np.exp(lb - lb.max(-1, keepdims=True))
+    ref = (ref / ref.sum(-1, keepdims=True)).reshape(64, -1)
+    np.testing.assert_allclose(np.asarray(ngn.basis(cfg, obs)), ref, atol=5e-5)
+    np.testing.assert_allclose(np.asarray(ngn.log_bases(cfg, obs)), lb, rtol=1e-5)
