@@ -130,7 +130,8 @@ def make_train(
             return (s2, a_state, ret + s2.reward), (s2.angle, s2.u)
 
         carry0 = (s0, agent_state, jnp.zeros(env.n_envs))
-        (s, agent_state, ret), (angle, u) = jax.lax.scan(control_step, carry0, agent.step_inputs(k_steps, steps, env.n_envs))
+        xs = agent.step_inputs(k_steps, steps, env.n_envs)
+        (s, agent_state, ret), (angle, u) = jax.lax.scan(control_step, carry0, xs)
         within = jnp.abs(params.target - angle) <= STABLE_DEG  # (S, E, J)
         log = TrialLog(
             final_angle=s.angle,

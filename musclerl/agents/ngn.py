@@ -264,7 +264,8 @@ def update(
     Args:
       obs, next_obs: (E, D) states s(t), s(t+Δt) (next_obs pre-reset). action: (E, M), unused (the
         actor update uses the exploration noise ``aux["noise"]``; kept for API parity with DDPG).
-      aux: the dict returned by :func:`act` for ``obs`` (its ``noise``; its ``basis`` if present is reused). reward: (E,) r(s(t)). done: (E,) bool.
+      aux: the dict returned by :func:`act` for ``obs`` (its ``noise``; its ``basis`` if present is reused).
+      reward: (E,) r(s(t)). done: (E,) bool.
     Order: δ (with the pre-update weights) → trace e ← step(e, b(s)) → v += α_V·mean_E(δ e),
       w += α_a·mean_E(δ σ(s) b(s) ⊗ n) (n as recorded: centred if noise_offset ≠ 0) →
       traces of done envs reset to 0.
