@@ -18,7 +18,9 @@ only (no flexor/extensor labels), and the learner learns from the reward alone.
   alone supplies the minimum-effort activations that hold the NBP against gravity) or ``settled`` (set points
   shifted by the stretch seen after a reflex-only hold from the NBP, iterated) or ``balanced`` (as ``static``, with
   the reflex's resting activation of every muscle inside the torque balance, so the reflex alone has zero net
-  torque at the NBP); see :mod:`musclerl.setpoint`.
+  torque at the NBP) or ``restoring`` (as ``balanced``, and a joint motion whose target sits on its range bound is
+  pressed into the bound and restored towards it over its whole sampled range); see :mod:`musclerl.setpoint` and
+  :mod:`musclerl.setpoint_restoring`.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from dataclasses import dataclass
 
 NOISES = ("uniform", "centred")
 SIGMAS = ("paper", "normalised")
-L0_RULES = ("nbp", "static", "settled", "balanced")
+L0_RULES = ("nbp", "static", "settled", "balanced", "restoring")
 LAYOUTS = ("shared_grid", "per_joint")
 ML_VARIANTS = ("printed", "reflex")
 
@@ -86,10 +88,10 @@ class Variant:
 
 PRESETS: dict[str, Variant] = {
     "paper": Variant(),
-    # ml_gain 150 and l0_rule "balanced" (session 3; were 200 and "static"): see benchmarks/RESULTS.md,
-    # "Issue 7, session 3: why ELW, KNW and HPU are never held".
-    "improved": Variant(reward_dt=True, noise="centred", sigma="normalised", ml_variant="reflex", ml_gain=150.0,
-                        ml_offset=2.0, ml_rate=0.05, l0_rule="balanced", ngn_layout="per_joint"),
+    # Session 4: l0_rule "restoring", ml_gain 100, ml_rate 0.035 (session 3: "balanced", 150, 0.05; session 2:
+    # "static", 200, 0.05): see benchmarks/RESULTS.md, "Issue 7, session 4".
+    "improved": Variant(reward_dt=True, noise="centred", sigma="normalised", ml_variant="reflex", ml_gain=100.0,
+                        ml_offset=2.0, ml_rate=0.035, l0_rule="restoring", ngn_layout="per_joint"),
 }
 
 

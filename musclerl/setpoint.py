@@ -2,7 +2,7 @@
 
 The paper takes l_m0 as each muscle's length at the NBP (``nbp``). With the stretch-reflex FCM–ML, a
 muscle at its set point is almost silent (u_max = sig(−5) ≈ 0.007), so under gravity the limb sags
-until the anti-gravity muscles are stretched enough to carry the load. Three rules move the set points,
+until the anti-gravity muscles are stretched enough to carry the load. Four rules move the set points,
 using nothing but muscle lengths and the model's physics (no flexor/extensor labels):
 
 * ``static`` (:func:`static_setpoints`): the minimum-effort activations that hold the NBP at rest are
@@ -11,6 +11,9 @@ using nothing but muscle lengths and the model's physics (no flexor/extensor lab
 * ``balanced`` (:func:`static_setpoints` with ``balanced=True``): as ``static``, but every muscle's resting
   activation (the reflex ceiling at its set point) is inside the solve, so the reflex alone puts no net torque
   on the NBP. Measured: this is what lets the reflex hold knee rotation (KNW) and hip rotation (HPU).
+* ``restoring`` (:mod:`musclerl.setpoint_restoring`): as ``balanced``, but a joint motion whose target sits on its
+  range bound (:func:`bound_press`; the arm's ELW) is pressed into the bound at the NBP and its static reflex
+  torque is made to point back to the target over its whole sampled range.
 * ``settled`` (:func:`loaded_setpoints`): ``l0 ← l0 · (l_NBP / l_eq)^η`` iterated, with l_eq the lengths
   after a reflex-only hold from the NBP (zero actor weights, no exploration). Measured: it does not
   converge on the myo-sim limbs (the gain-500 reflex limit-cycles), so it is kept only for comparison.
@@ -79,14 +82,24 @@ def loaded_setpoints(
 __all__ = ["loaded_setpoints"]
 
 
-def static_activations(limb, ridge: float = 1e-3, lower: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def bound_press(limb, press: float, tol_deg: float = 1.0) -> np.ndarray:
+    """Extra holding torque (J,) N·m, model directions: ``press`` into the range bound of each DoF whose NBP target
+    lies within ``tol_deg`` degrees of that bound (0 elsewhere). Uses only the model's joint ranges."""
+    q = np.rad2deg(np.asarray(limb.target_qpos, np.float64)[np.asarray(limb.free_qadr)])
+    lo, hi = np.asarray(limb.model_range_deg, np.float64).T
+    return float(press) * ((q >= hi - tol_deg).astype(float) - (q <= lo + tol_deg).astype(float))
+
+
+def static_activations(limb, ridge: float = 1e-3, lower: float = 0.0,
+                       extra: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Minimum-effort activations (M,) in [lower, 1] whose active torques hold the NBP at rest, and the residual.
 
     Solves ``min ||P u − τ||² + (ridge·s)² ||u − lower||²`` with ``lower ≤ u ≤ 1`` (``scipy.optimize.lsq_linear``;
     ``lower`` is a baseline activation every muscle keeps, 0 by default), where
     P (J, M) holds each muscle's torque at full activation on the free DoFs (N·m), τ (J,) the torque the
     muscles must add to the passive forces to cancel gravity (:func:`musclerl.analysis.diagnosis.holding_load`)
-    and s the largest |P| entry. Returns ``(u, residual)``, residual (J,) N·m = P u − τ.
+    plus ``extra`` (J,) N·m if given (see :func:`bound_press`), and s the largest |P| entry.
+    Returns ``(u, residual)``, residual (J,) N·m = P u − τ.
     """
     from scipy.optimize import lsq_linear
 
@@ -98,12 +111,14 @@ def static_activations(limb, ridge: float = 1e-3, lower: float = 0.0) -> tuple[n
     a = np.vstack([p, ridge * s * np.eye(p.shape[1])])
     if not 0.0 <= lower < 1.0:
         raise ValueError(f"static_activations: lower must be in [0, 1), got {lower!r}")
-    b = np.concatenate([h["required"], np.full(p.shape[1], ridge * s * lower)])
+    req = h["required"] + (0.0 if extra is None else np.asarray(extra, np.float64))
+    b = np.concatenate([req, np.full(p.shape[1], ridge * s * lower)])
     u = lsq_linear(a, b, bounds=(lower, 1.0)).x
-    return u, p @ u - h["required"]
+    return u, p @ u - req
 
 
-def static_setpoints(limb, fcm, action0: float, floor: float | None = None, balanced: bool = False) -> np.ndarray:
+def static_setpoints(limb, fcm, action0: float, floor: float | None = None, balanced: bool = False,
+                     press: float = 0.0) -> np.ndarray:
     """Set points l0 (M,) in metres at which the FCM–ML ceiling alone supplies the NBP-holding activations.
 
     With the agent's zero-weight action ``action0`` (sig(−B) = sig(4) for the NGN), a muscle at length l gets
@@ -121,30 +136,36 @@ def static_setpoints(limb, fcm, action0: float, floor: float | None = None, bala
     Without it (``static``) the muscles kept at the floor add an unbalanced torque (measured at the NBP with the
     reflex of gain 200, offset 2: leg 16 N·m on knee rotation, 56 N·m on hip flexion; arm 0.3 N·m supinating the
     forearm, 5.5 N·m on shoulder elevation).
+
+    ``press`` (N·m, the ``pressed`` rule): the balance asks for ``press`` more torque into the range bound on
+    every DoF whose NBP target sits on that bound (:func:`bound_press`; on the myo-sim arm, full pronation), so the
+    reflex holds that joint against its limit instead of balancing it there with no restoring torque.
     """
+    extra = bound_press(limb, press) if press else None
     sign, gain, offset = float(fcm.ml_sign), float(fcm.ml_gain), float(fcm.ml_offset)
     rest = 1.0 / (1.0 + np.exp(-sign * offset))
     floor = rest if floor is None else floor
     if balanced:
-        base = balanced_baseline(limb, action0 * floor)
-        u_star, _ = static_activations(limb, lower=base)
+        base = balanced_baseline(limb, action0 * floor, extra=extra)
+        u_star, _ = static_activations(limb, lower=base, extra=extra)
         floor = base / action0
     else:
-        u_star, _ = static_activations(limb)
+        u_star, _ = static_activations(limb, extra=extra)
     ceil = np.clip(u_star / action0, floor, 0.999)
     logit = np.log(ceil / (1.0 - ceil))
     dl = (offset - sign * logit) / gain  # solves sign·(−gain·Δl + offset) = logit
     return (np.asarray(limb.l0, np.float64) / (1.0 + dl)).astype(np.float32)
 
 
-def balanced_baseline(limb, cap: float, tol: float = 0.02, iterations: int = 20) -> float:
+def balanced_baseline(limb, cap: float, tol: float = 0.02, iterations: int = 20,
+                      extra: np.ndarray | None = None) -> float:
     """The largest common baseline activation in [0, ``cap``] at which the NBP balance is still feasible.
 
     Feasible: :func:`static_activations` with ``lower`` = baseline leaves every residual within ``tol`` N·m.
     Bisection (``iterations`` halvings); returns ``cap`` when that is feasible and 0 when nothing above 0 is.
     """
     def ok(b):
-        return float(np.abs(static_activations(limb, lower=b)[1]).max()) <= tol
+        return float(np.abs(static_activations(limb, lower=b, extra=extra)[1]).max()) <= tol
 
     if ok(cap):
         return float(cap)

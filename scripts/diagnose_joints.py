@@ -1,4 +1,4 @@
-"""Issue 7, session 3: why ELW (arm), KNW and HPU (leg) are never held by the ``improved`` preset.
+"""Issue 7, sessions 3–4: why ELW (arm), KNW and HPU (leg) are not held, rule by rule.
 
 Cheap, no learning (the 16-seed ablation shows the learner adds nothing measurable in 20 or 300 trials, so the
 reflex with zero actor weights is what holds or fails). For each limb it prints (Markdown):
@@ -7,9 +7,10 @@ reflex with zero actor weights is what holds or fails). For each limb it prints 
 2. the muscles with the largest moment arms about it at the NBP (``joint_sweep``);
 3. the static balance of the reflex alone at the NBP for each set-point rule: net torque per DoF and the
    diagonal of the reflex stiffness (``reflex_torque``, ``reflex_stiffness``);
-4. a reflex-only hold (zero NGN weights, no exploration, 2 s) from the NBP and from ``--postures`` postures drawn
-   from the *tuning* evaluation seed ``--seed`` (default 1): fraction held per joint and median final error;
-5. for ELW, the static torque on pro_sup along ELW (other joints at the NBP).
+4. a reflex-only hold (zero NGN weights, no exploration, judged at 2 s and at 4 s) from the NBP and from
+   ``--postures`` postures drawn from the *tuning* evaluation seed ``--seed`` (default 1): fraction held per
+   joint and median error at 2 s, fraction holding all five at 2 s and at 4 s;
+5. for ELW, the static torque on pro_sup along ELW (other joints at the NBP), sessions 3 and 4.
 
     python scripts/diagnose_joints.py --out docs/diagnosis_joints.md
 """
@@ -37,12 +38,15 @@ from musclerl.sweep import build_groups  # noqa: E402
 from musclerl.train import AgentSpec  # noqa: E402
 
 HARD = {"right_arm": ("ELW",), "right_leg": ("KNW", "HPU")}
-CONFIGS = {  # name -> improved-preset overrides (the session-2 preset first)
-    "static, gain 200 (session 2)": {"l0_rule": "static", "ml_gain": 200.0},
-    "static, gain 150": {"l0_rule": "static", "ml_gain": 150.0},
-    "balanced, gain 200": {"l0_rule": "balanced", "ml_gain": 200.0},
-    "balanced, gain 150 (session 3)": {"l0_rule": "balanced", "ml_gain": 150.0},
+CONFIGS = {  # name -> improved-preset overrides (the session-2 preset first; the preset itself last)
+    "static, gain 200 (session 2)": {"l0_rule": "static", "ml_gain": 200.0, "ml_rate": 0.05},
+    "static, gain 150": {"l0_rule": "static", "ml_gain": 150.0, "ml_rate": 0.05},
+    "balanced, gain 200": {"l0_rule": "balanced", "ml_gain": 200.0, "ml_rate": 0.05},
+    "balanced, gain 150 (session 3)": {"l0_rule": "balanced", "ml_gain": 150.0, "ml_rate": 0.05},
+    "balanced, gain 100, rate 0.035": {"l0_rule": "balanced"},
+    "restoring, gain 100, rate 0.035 (session 4)": {},
 }
+S3, S4 = "balanced, gain 150 (session 3)", "restoring, gain 100, rate 0.035 (session 4)"
 
 
 def _fmt(x, d=2):
@@ -82,23 +86,27 @@ def statics(limb, groups, lines):
 
 
 def holds(limb, groups, seed, n, lines):
-    """Section 4: reflex-only holds from the NBP and from tuning postures."""
-    lines += [f"Reflex-only hold, {limb.name}, 2 s, zero weights ({n} postures from tuning seed {seed}):", "",
-              "| config | start | held per joint (" + " ".join(limb.codes) + ") | mean held | median error (°) |",
-              "|---|---|---|---|---|"]
+    """Section 4: reflex-only holds from the NBP and from tuning postures (judged at 2 s, and all five at 4 s)."""
+    lines += [f"Reflex-only hold, {limb.name}, zero weights ({n} postures from tuning seed {seed}); held at 2 s, as in "
+              "the task, and the fraction holding all five at 2 s and after a longer 4-s hold:", "",
+              "| config | start | held per joint at 2 s (" + " ".join(limb.codes) + ") | mean held | median error (°) |"
+              " all five at 2 s / 4 s |", "|---|---|---|---|---|---|"]
     for name, g in groups.items():
         env = PostureEnv(limb, make_backend(limb, "native"), n_envs=n)
         agent = AgentSpec(g.agent.module, g.agent.config)
         p = jax.tree.map(lambda x: x[0], g.params)
         st = g.agent.module.init(g.agent.config, jax.random.PRNGKey(0), n)
-        roll = jax.jit(make_rollout(env, agent))
+        roll = jax.jit(make_rollout(env, agent, seconds=4.0))
         tgt = np.asarray(p.target)
+        two = int(round(2.0 / env.control_dt)) - 1
         for start, p0 in (("NBP", jnp.tile(p.target[None], (n, 1))), ("random", eval_postures(env, p, seed, n))):
             _, (ang, _) = roll(p, st, p0, jax.random.PRNGKey(seed))
-            err = np.asarray(ang)[-1] - tgt
+            err, err4 = np.asarray(ang)[two] - tgt, np.asarray(ang)[-1] - tgt
             held = np.abs(err) <= 5.0
+            all4 = (np.abs(err4) <= 5.0).all(1).mean()
             lines.append(f"| {name} | {start} | {' '.join(f'{x:.2f}' for x in held.mean(0))} | "
-                         f"{held.sum(1).mean():.2f} | {_fmt(np.median(err, 0), 1)} |")
+                         f"{held.sum(1).mean():.2f} | {_fmt(np.median(err, 0), 1)} | {held.all(1).mean():.2f} / "
+                         f"{all4:.2f} |")
     lines.append("")
 
 
@@ -127,22 +135,23 @@ def spare_capacity(limb, paper_deg, j: int, tol: float = 0.02) -> float:
     return lo
 
 
-def elw_curve(limb, g, lines):
-    """Section 5: static pro_sup torque along ELW with the reflex (other joints at the NBP)."""
+def elw_curve(limb, groups, lines):
+    """Section 5: static pro_sup torque along ELW with the reflex (other joints at the NBP), sessions 3 and 4."""
     a0 = float(jax.nn.sigmoid(4.0))
-    p = jax.tree.map(lambda x: x[0], g.params)
+    ps = [jax.tree.map(lambda x: x[0], groups[k].params) for k in (S3, S4)]
     j = limb.codes.index("ELW")
-    lines += ["ELW static torque with the reflex alone (session-3 preset; + presses into full pronation, "
-              "the limit the target sits on), and the most pronating torque *any* activations in [0, 1] can add "
-              "beyond the load while every other DoF stays balanced (bisection on a constrained least squares):",
-              "", "| ELW (paper °) | net pro_sup torque, reflex (N·m) | spare pronation capacity (N·m) |",
-              "|---|---|---|"]
-    for elw in (0, 5, 10, 15, 20, 25, 30, 40, 50, 60, 80):
+    lines += ["ELW static torque with the reflex alone (+ presses into full pronation, the limit the target sits "
+              "on), for the session-3 (`balanced`) and session-4 (`restoring`) presets, and the most pronating torque "
+              "*any* activations in [0, 1] can add beyond the load while every other DoF stays balanced (bisection "
+              "on a constrained least squares):", "",
+              "| ELW (paper °) | reflex torque, session 3 (N·m) | reflex torque, session 4 (N·m) | "
+              "spare pronation capacity (N·m) |", "|---|---|---|---|"]
+    for elw in (0, 5, 10, 15, 20, 25, 30, 40, 50, 60, 80, 120, 170):
         paper = np.asarray(limb.table.target, np.float64).copy()
         paper[j] = elw
         q = np.asarray(limb.paper_to_qpos(paper), np.float64)[limb.free_qadr]
-        net, _ = reflex_torque(limb, np.asarray(p.l0, np.float64), p.fcm, a0, q)
-        lines.append(f"| {elw} | {net[j]:+.3f} | {spare_capacity(limb, paper, j):.2f} |")
+        tau = [reflex_torque(limb, np.asarray(p.l0, np.float64), p.fcm, a0, q)[0][j] for p in ps]
+        lines.append(f"| {elw} | {tau[0]:+.3f} | {tau[1]:+.3f} | {spare_capacity(limb, paper, j):.2f} |")
     lines.append("")
 
 
@@ -156,7 +165,7 @@ def main(argv=None) -> int:
         print("error: --postures must be >= 1", file=sys.stderr)
         return 2
     enable_compilation_cache()
-    lines = ["# Why ELW, KNW and HPU are not held (issue 7, session 3)", "",
+    lines = ["# Why ELW, KNW and HPU are not held (issue 7, sessions 3 and 4)", "",
              f"Generated by `python scripts/diagnose_joints.py` (tuning seed {a.seed}).", ""]
     for limb_name in HARD:
         groups = {}
@@ -168,7 +177,7 @@ def main(argv=None) -> int:
         statics(limb, groups, lines)
         holds(limb, groups, a.seed, a.postures, lines)
         if limb_name == "right_arm":
-            elw_curve(limb, groups["balanced, gain 150 (session 3)"], lines)
+            elw_curve(limb, groups, lines)
     text = "\n".join(lines)
     print(text)
     if a.out:
