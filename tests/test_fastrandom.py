@@ -5,8 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from musclerl.agents import ngn
-from musclerl.agents.fastrandom import fused_uniform
+from musclerl.agents import ddpg, ngn
+from musclerl.agents.fastrandom import fused_normal, fused_uniform
 
 
 @pytest.mark.parametrize("key", [jax.random.PRNGKey(0), jax.random.PRNGKey(2**31 - 7), jax.random.key(7),
@@ -16,6 +16,15 @@ def test_fused_uniform_is_jax_uniform(key, shape):
     ref = jax.random.uniform(key, shape, jnp.float32)
     got = jax.jit(fused_uniform, static_argnums=1)(key, shape)
     np.testing.assert_array_equal(np.asarray(got), np.asarray(ref))
+
+
+@pytest.mark.parametrize("key", [jax.random.PRNGKey(1), jax.random.key(11)])
+def test_fused_normal_and_bounded_uniform_are_jax_draws(key):
+    shape = (200, 30, 1, 20)
+    np.testing.assert_array_equal(np.asarray(jax.jit(fused_normal, static_argnums=1)(key, shape)),
+                                  np.asarray(jax.random.normal(key, shape, jnp.float32)))
+    got = jax.jit(fused_uniform, static_argnums=(1, 2, 3))(key, (7, 3), -0.5, 2.0)
+    np.testing.assert_array_equal(np.asarray(got), np.asarray(jax.random.uniform(key, (7, 3), jnp.float32, -0.5, 2.0)))
 
 
 def test_fused_uniform_under_vmap_and_other_impls():
@@ -37,6 +46,16 @@ def test_predrawn_noise_gives_the_same_action_as_drawing_inside_act():
     a2, aux2 = ngn.act(cfg, st, obs, jax.random.key(99), noise=ngn.draw_noise(cfg, key, 4))
     np.testing.assert_array_equal(np.asarray(a1), np.asarray(a2))
     np.testing.assert_array_equal(np.asarray(aux1["noise"]), np.asarray(aux2["noise"]))
+
+
+def test_ddpg_predrawn_noise_gives_the_same_action():
+    cfg = ddpg.DDPGConfig(obs_dim=8, n_muscles=5, hidden=8)
+    st = ddpg.init(cfg, jax.random.key(0), 3)
+    obs = jax.random.normal(jax.random.key(1), (3, 8))
+    key = jax.random.key(2)
+    a1, _ = ddpg.act(cfg, st, obs, key)
+    a2, _ = ddpg.act(cfg, st, obs, jax.random.key(99), noise=ddpg.draw_noise(cfg, key, 3))
+    np.testing.assert_array_equal(np.asarray(a1), np.asarray(a2))
 
 
 @pytest.mark.parametrize("layout", ["shared_grid", "per_joint"])

@@ -27,6 +27,7 @@ import optax
 from flax import struct
 
 from musclerl.agents import replay
+from musclerl.agents.fastrandom import fused_normal
 
 Params = Any
 
@@ -193,7 +194,7 @@ def init(config: DDPGConfig, key: jax.Array, n_envs: int = 1) -> DDPGState:
 
 def draw_noise(config: DDPGConfig, key: jax.Array, n_envs: int) -> jax.Array:
     """The standard-normal exploration draw (n_envs, M) float32 that :func:`act` makes from ``key``."""
-    return jax.random.normal(key, (n_envs, config.n_muscles), jnp.float32)
+    return fused_normal(key, (n_envs, config.n_muscles))
 
 
 def act(

@@ -51,8 +51,9 @@ def _threefry_data(key: jax.Array) -> jax.Array | None:
     return key
 
 
-def fused_uniform(key: jax.Array, shape: tuple[int, ...]) -> jax.Array:
-    """U[0, 1) float32 draws of ``shape``: exactly ``jax.random.uniform(key, shape, jnp.float32)``.
+def fused_uniform(key: jax.Array, shape: tuple[int, ...], minval: float = 0.0, maxval: float = 1.0) -> jax.Array:
+    """U[minval, maxval) float32 draws of ``shape``: exactly ``jax.random.uniform(key, shape, jnp.float32, minval,
+    maxval)`` (scalar bounds).
 
     ``key``: one Threefry key (typed, or raw (2,) uint32 data). Falls back to ``jax.random.uniform`` for other
     keys, for JAX's non-partitionable Threefry layout, and for more than 2³² numbers.
@@ -60,14 +61,23 @@ def fused_uniform(key: jax.Array, shape: tuple[int, ...]) -> jax.Array:
     shape = tuple(int(d) for d in shape)
     data = _threefry_data(key)
     size = math.prod(shape)
+    lo, hi = np.float32(minval), np.float32(maxval)
     if data is None or not jax.config.jax_threefry_partitionable or size >= 2**32:
-        return jax.random.uniform(key, shape, jnp.float32)
-    lo = jax.lax.iota(jnp.uint32, size).reshape(shape)
-    b1, b2 = threefry2x32(data[0], data[1], jnp.zeros_like(lo), lo)
+        return jax.random.uniform(key, shape, jnp.float32, lo, hi)
+    counts = jax.lax.iota(jnp.uint32, size).reshape(shape)
+    b1, b2 = threefry2x32(data[0], data[1], jnp.zeros_like(counts), counts)
     bits = b1 ^ b2
     one = np.array(1.0, np.float32).view(np.uint32)
     floats = jax.lax.bitcast_convert_type((bits >> np.uint32(32 - 23)) | one, jnp.float32) - np.float32(1.0)
-    return jnp.maximum(np.float32(0.0), floats)
+    return jnp.maximum(lo, floats * (hi - lo) + lo)
 
 
-__all__ = ["fused_uniform", "threefry2x32"]
+def fused_normal(key: jax.Array, shape: tuple[int, ...]) -> jax.Array:
+    """Standard-normal float32 draws of ``shape``: exactly ``jax.random.normal(key, shape, jnp.float32)``
+    (√2 · erfinv of a uniform draw on (−1, 1), as JAX computes it); same keys and fallbacks as
+    :func:`fused_uniform`."""
+    lo = np.nextafter(np.float32(-1.0), np.float32(0.0), dtype=np.float32)
+    return np.float32(np.sqrt(2)) * jax.lax.erf_inv(fused_uniform(key, shape, lo, 1.0))
+
+
+__all__ = ["fused_normal", "fused_uniform", "threefry2x32"]
