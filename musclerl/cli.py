@@ -48,8 +48,9 @@ class Args:
     """FCM-ML rate term in seconds: the ceiling reads dl + ml_rate * d(dl)/dt (paper: 0)."""
     l0_rule: str | None = None
     """FCM-ML set points: nbp (lengths at the NBP, the paper), static (hold the NBP against gravity by the
-    reflex alone, minimum effort), balanced (as static, the reflex's resting activation inside the balance)
-    or settled (shifted by a reflex-only hold, iterated)."""
+    reflex alone, minimum effort), balanced (as static, the reflex's resting activation inside the balance),
+    restoring (as balanced; a joint motion whose target is on its range bound is pressed into the bound and
+    pushed back to it over its sampled range) or settled (shifted by a reflex-only hold, iterated)."""
     seeds: int = 3
     """Independent learners per condition (the default keeps the 12-condition run within ~10 min on 2 cores)."""
     trials: int = 300
