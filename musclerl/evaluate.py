@@ -44,7 +44,7 @@ def make_rollout(
             s2 = env.step(params, s, action)
             return s2, record(s2)
 
-        s, trace = jax.lax.scan(step, s0, agent.step_inputs(key, steps, env.n_envs))
+        s, trace = jax.lax.scan(step, s0, agent.step_inputs(key, steps, env.n_envs, explore))
         if include_initial:
             trace = jax.tree.map(lambda f, x: jnp.concatenate([f[None], x], 0), record(s0), trace)
         return s, trace

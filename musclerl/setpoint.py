@@ -79,7 +79,6 @@ def loaded_setpoints(
     return l0.astype(np.float32), log
 
 
-__all__ = ["loaded_setpoints"]
 
 
 def bound_press(limb, press: float, tol_deg: float = 1.0) -> np.ndarray:
@@ -137,7 +136,7 @@ def static_setpoints(limb, fcm, action0: float, floor: float | None = None, bala
     reflex of gain 200, offset 2: leg 16 N·m on knee rotation, 56 N·m on hip flexion; arm 0.3 N·m supinating the
     forearm, 5.5 N·m on shoulder elevation).
 
-    ``press`` (N·m, the ``pressed`` rule): the balance asks for ``press`` more torque into the range bound on
+    ``press`` (N·m; used by the ``restoring`` rule): the balance asks for ``press`` more torque into the range bound on
     every DoF whose NBP target sits on that bound (:func:`bound_press`; on the myo-sim arm, full pronation), so the
     reflex holds that joint against its limit instead of balancing it there with no restoring torque.
     """
@@ -174,3 +173,6 @@ def balanced_baseline(limb, cap: float, tol: float = 0.02, iterations: int = 20,
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if ok(mid) else (lo, mid)
     return lo
+
+
+__all__ = ["balanced_baseline", "bound_press", "loaded_setpoints", "static_activations", "static_setpoints"]

@@ -3,8 +3,8 @@
 Where the NBP target of a joint motion sits on the model's range bound (on the myo-sim arm: ELW, full pronation is
 ``pro_sup``'s limit), the ``balanced`` rule leaves the reflex with no net torque at the target and, along the rest of
 that motion's range, a static torque that changes sign: the forearm settles in a second, stable equilibrium about
-17–45° away (``docs/diagnosis_joints.md``). The ``restoring`` rule keeps the ``balanced`` solve for every other joint
-and re-solves the set points so that, with the reflex alone,
+17–45° away (``docs/diagnosis_joints.md``). The ``restoring`` rule starts from the ``balanced`` set points (solved with
+the press below) and re-solves every muscle's set point so that, with the reflex alone,
 
 1. at the NBP the muscles press that joint motion into its bound by ``press`` N·m and balance every other DoF
    (an equality constraint), and
@@ -20,6 +20,8 @@ exactly at their ``balanced`` set points.
 
 from __future__ import annotations
 
+import warnings
+
 import mujoco
 import numpy as np
 
@@ -29,6 +31,7 @@ PRESS = 0.3  # N·m into the range bound at the NBP
 GOAL = 0.05  # wanted restoring torque, as a fraction of the joint's torque capacity at the NBP
 SHARPNESS = 200.0  # softplus sharpness of the shortfall (per unit of that fraction)
 PENALTY = 1.0  # weight of ||d − d_balanced||²
+BOUND = 0.2  # the search box of the set points' relative offsets d_m
 N_SAMPLES = 37  # angles across the sampled range, plus ±1, 2, 4, 6, 8° around the target
 
 
@@ -73,7 +76,7 @@ def restoring_setpoints(limb, fcm, action0: float, press: float | None = None, g
     target = np.asarray(limb.table.target, np.float64)
     lo, hi = np.asarray(limb.table.sample_range, np.float64).T
     l_n, p_n, b_n = posture_statics(limb, target)
-    scale = np.abs(p_n).sum(1)
+    scale = np.maximum(np.abs(p_n).sum(1), 1e-9)  # N·m; a DoF no muscle spans only enters the balance
     want = bound_press(limb, press)
     rows = []  # (joint, lengths, torque row, base, wanted sign, paper angle)
     for j in joints:
@@ -100,11 +103,19 @@ def restoring_setpoints(limb, fcm, action0: float, press: float | None = None, g
         return np.sum(np.logaddexp(0.0, -SHARPNESS * (margins(d) - goal))) / SHARPNESS + PENALTY * np.sum((d - d0) ** 2)
 
     d0 = l_nbp / l_bal - 1.0
-    res = minimize(objective, d0, method="SLSQP", bounds=[(-0.2, 0.2)] * len(d0), options={"maxiter": 300},
+    if np.abs(d0).max() >= BOUND:
+        raise RuntimeError(f"restoring set points on {limb.name}: a balanced set point is {np.abs(d0).max():.2f} in "
+                           f"relative length from the NBP length, outside the ±{BOUND} the solve searches (the reflex "
+                           f"gain {gain:g} is too small for this rule)")
+    res = minimize(objective, d0, method="SLSQP", bounds=[(-BOUND, BOUND)] * len(d0), options={"maxiter": 300},
                    constraints=[{"type": "eq", "fun": lambda d: (p_n @ act(l_n, d) + b_n - want) / scale}])
     if not res.success:
         raise RuntimeError(f"restoring set points on {limb.name}: SLSQP failed ({res.message})")
     l0 = (l_nbp / (1.0 + res.x)).astype(np.float32)
+    short = margins(res.x).min()
+    if short < 0:
+        warnings.warn(f"restoring set points on {limb.name}: the static reflex torque still points away from the "
+                      f"target somewhere (worst {short * scale[joints].min():+.3f} N·m)", stacklevel=2)
     if not return_info:
         return l0
     js = np.array([r[0] for r in rows])

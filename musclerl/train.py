@@ -60,14 +60,15 @@ class AgentSpec:
             return self.module.act(self.config, state, obs, key, explore)
         return self.module.act(self.config, state, obs, key, explore, noise=noise)
 
-    def step_inputs(self, key, steps: int, n_envs: int):
+    def step_inputs(self, key, steps: int, n_envs: int, explore=True):
         """Scan inputs for ``steps`` control steps: ``(keys (S,), noise (S, E, M) or None)``.
 
         ``noise`` is the module's ``draw_noise`` for every step key, drawn at once before the step loop (the
-        same numbers ``act`` would draw from each key); None for a module without ``draw_noise``.
+        same numbers ``act`` would draw from each key); None for a module without ``draw_noise`` and when
+        ``explore`` is the Python value False (nothing to draw).
         """
         keys = jax.random.split(key, steps)
-        draw = getattr(self.module, "draw_noise", None)
+        draw = getattr(self.module, "draw_noise", None) if explore is not False else None
         noise = None if draw is None else jax.vmap(lambda k: draw(self.config, k, n_envs))(keys)
         return keys, noise
 

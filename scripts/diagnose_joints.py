@@ -43,8 +43,8 @@ CONFIGS = {  # name -> improved-preset overrides (the session-2 preset first; th
     "static, gain 150": {"l0_rule": "static", "ml_gain": 150.0, "ml_rate": 0.05},
     "balanced, gain 200": {"l0_rule": "balanced", "ml_gain": 200.0, "ml_rate": 0.05},
     "balanced, gain 150 (session 3)": {"l0_rule": "balanced", "ml_gain": 150.0, "ml_rate": 0.05},
-    "balanced, gain 100, rate 0.035": {"l0_rule": "balanced"},
-    "restoring, gain 100, rate 0.035 (session 4)": {},
+    "balanced, gain 100, rate 0.035": {"l0_rule": "balanced", "ml_gain": 100.0, "ml_rate": 0.035},
+    "restoring, gain 100, rate 0.035 (session 4)": {"l0_rule": "restoring", "ml_gain": 100.0, "ml_rate": 0.035},
 }
 S3, S4 = "balanced, gain 150 (session 3)", "restoring, gain 100, rate 0.035 (session 4)"
 

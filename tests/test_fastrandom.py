@@ -65,8 +65,7 @@ def test_factorised_basis_matches_the_direct_sum(layout):
     rng = np.random.default_rng(0)
     obs = np.concatenate([rng.uniform(-150, 150, (64, 5)), rng.uniform(-900, 900, (64, 5)),
                           rng.normal(size=(64, 6))], 1).astype(np.float32)
-    lin = np.linspace(-1, 1, cfg.grid)
-    ca, cv = (x.ravel() for x in np.meshgrid(cfg.span_angle * lin, cfg.span_vel * lin, indexing="ij"))
+    ca, cv = (np.asarray(x, np.float64) for x in ngn.centres(cfg))  # angle-major: i = ia·G + iv
     o = obs.astype(np.float64)
     per = -(((o[:, :5, None] - ca) / cfg.sigma_angle) ** 2 + ((o[:, 5:10, None] - cv) / cfg.sigma_vel) ** 2)
     lb = per.sum(1) if layout == "shared_grid" else per
@@ -74,3 +73,20 @@ def test_factorised_basis_matches_the_direct_sum(layout):
     ref = (ref / ref.sum(-1, keepdims=True)).reshape(64, -1)
     np.testing.assert_allclose(np.asarray(ngn.basis(cfg, obs)), ref, atol=5e-5)
     np.testing.assert_allclose(np.asarray(ngn.log_bases(cfg, obs)), lb, rtol=1e-5)
+    np.testing.assert_allclose(np.asarray(ngn.basis(cfg, obs[3])), ref[3], atol=5e-5)  # unbatched (D,)
+
+
+def test_step_inputs_match_drawing_inside_each_step():
+    """The trainer's per-trial pre-draw gives the same actions as calling act with each step key."""
+    from musclerl.train import AgentSpec
+
+    cfg = ngn.NGNConfig(n_muscles=4, n_joints=2, grid=3, noise_offset=0.5)
+    agent = AgentSpec(ngn, cfg)
+    st = ngn.init(cfg, jax.random.key(0), 2)
+    st = st.replace(w=jax.random.normal(jax.random.key(1), st.w.shape))
+    obs = jax.random.normal(jax.random.key(2), (2, 2 * 2 + 2 * 4)) * 20
+    keys, noise = agent.step_inputs(jax.random.key(3), 6, 2)
+    pre = jax.vmap(lambda k, n: agent.act(st, obs, k, noise=n)[0])(keys, noise)
+    inside = jax.vmap(lambda k: agent.act(st, obs, k)[0])(keys)
+    np.testing.assert_array_equal(np.asarray(pre), np.asarray(inside))
+    assert agent.step_inputs(jax.random.key(3), 6, 2, explore=False)[1] is None

@@ -103,6 +103,7 @@ def test_vmap_over_configs_matches_single_runs():
     st = tiny_state()
     c1, c2 = tiny(alpha_v=0.3), tiny(alpha_v=0.05)
     _, aux = ngn.act(c1, st, jnp.asarray(OBS), jax.random.key(3))
+    aux = {"noise": aux["noise"]}  # no cached basis: update computes it under the vmapped config
     args = (jnp.asarray(OBS), None, aux, jnp.asarray(REW), jnp.asarray(NXT), jnp.asarray(DONE))
 
     def f(c):

@@ -1,4 +1,4 @@
-"""The ``pressed``/``restoring`` FCM–ML set points (issue 7): statics checked through MuJoCo's own forward pass."""
+"""Pressed `balanced` and `restoring` FCM–ML set points (issue 7), checked through MuJoCo's own forward pass."""
 
 import jax
 import numpy as np
@@ -66,3 +66,9 @@ def test_restoring_is_balanced_where_no_target_sits_on_a_bound():
     leg = load_limb("right_leg")
     fcm = _fcm(leg)
     np.testing.assert_array_equal(restoring_setpoints(leg, fcm, A0), static_setpoints(leg, fcm, A0, balanced=True))
+
+
+def test_restoring_refuses_a_gain_too_small_for_its_search_box(arm):
+    weak = make_fcm("ml", arm.n_muscles, arm.n_joints, ml_variant="reflex", ml_gain=5.0, ml_offset=2.0)
+    with pytest.raises(RuntimeError, match="too small"):
+        restoring_setpoints(arm, weak, A0)

@@ -10,8 +10,10 @@ Observation layout (float32, leading batch dims allowed), D = 2·J + 2·M::
 
 with dθ = θ_target − θ and dθ̇ = −θ̇ (target velocity 0). The NGN only reads the first 2·J entries.
 
-Bases (paper Eq. 3): ``B_i(s) = exp(−Σ_k ((s_k − c_ik)/σ_k)²)``, ``b_i = B_i / Σ_l B_l``, computed as a
-softmax of the log-bases so that states far from every centre stay finite and normalised.
+Bases (paper Eq. 3): ``B_i(s) = exp(−Σ_k ((s_k − c_ik)/σ_k)²)``, ``b_i = B_i / Σ_l B_l``. The Gaussian
+factorises over each grid's two axes, so b is computed as the outer product of a softmax over the angle
+centres and one over the velocity centres (each subtracting its maximum): exact, and states far from every
+centre stay finite and normalised.
 
 * ``shared_grid`` (SPEC literal reading): one ``grid×grid`` lattice of ``(dθ, dθ̇)`` centres; centre i
   is applied to every joint motion jointly, i.e. its 2J-D centre is ``(cθ_i,…,cθ_i, cθ̇_i,…,cθ̇_i)``.
@@ -264,7 +266,8 @@ def update(
     Args:
       obs, next_obs: (E, D) states s(t), s(t+Δt) (next_obs pre-reset). action: (E, M), unused (the
         actor update uses the exploration noise ``aux["noise"]``; kept for API parity with DDPG).
-      aux: the dict returned by :func:`act` for ``obs`` (its ``noise``; its ``basis`` if present is reused).
+      aux: the dict returned by :func:`act` for ``obs`` with the same config (its ``noise``; its ``basis``, if
+        present, is reused as b(s) without being checked).
       reward: (E,) r(s(t)). done: (E,) bool.
     Order: δ (with the pre-update weights) → trace e ← step(e, b(s)) → v += α_V·mean_E(δ e),
       w += α_a·mean_E(δ σ(s) b(s) ⊗ n) (n as recorded: centred if noise_offset ≠ 0) →
