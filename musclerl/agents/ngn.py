@@ -223,7 +223,10 @@ def act(
     v = b @ state.v
     a = b @ state.w
     sigma = exploration_scale(config, v)
-    noise = (fused_uniform(key, a.shape) if noise is None else noise) - config.noise_offset
+    # Without a pre-drawn ``noise``, JAX's own draw (the same numbers): inside a caller's step loop the fused one
+    # would be fused into the actor update and recomputed per basis function.
+    n = jax.random.uniform(key, a.shape, jnp.float32) if noise is None else noise
+    noise = n - config.noise_offset
     noise = jnp.where(jnp.asarray(explore), noise, jnp.zeros_like(noise))
     action = jax.nn.sigmoid(-config.A * (a + sigma[..., None] * noise) - config.B)
     return action, {"noise": noise, "basis": b, "value": v, "sigma": sigma, "actor": a}
