@@ -45,10 +45,13 @@ def summarize(label: str, stab: np.ndarray, strict: np.ndarray, reported, paper,
     for t in reported:
         x = stab[:, t - 1]
         at[t] = dict(median=float(np.median(x)), iqm=float(iqm(x)), mean=float(x.mean()),
+                     all5=float(np.mean(x >= n_joints)),
                      iqm_ci=stratified_bootstrap_ci([x], iqm), median_ci=stratified_bootstrap_ci([x], np.median))
+    rate = np.mean(stab >= n_joints, axis=1)  # (S,) each seed's fraction of trials with all five
     return dict(label=label, seeds=stab.shape[0], at=at, paper=paper, tts=tts, tts_strict=tts_s,
                 ever5=float(np.isfinite(tts).mean()), ever5_strict=float(np.isfinite(tts_s).mean()),
-                final5=float(np.mean(stab[:, -1] >= n_joints)), tts_dist=_dist(tts), tts_strict_dist=_dist(tts_s))
+                final5=float(np.mean(stab[:, -1] >= n_joints)), tts_dist=_dist(tts), tts_strict_dist=_dist(tts_s),
+                rate5=float(rate.mean()), rate5_ci=stratified_bootstrap_ci([rate], np.mean))
 
 
 def _fmt(x) -> str:
@@ -75,14 +78,19 @@ def markdown(rows: list[dict], reported, header: list[str]) -> str:
             p = f" [{r['paper'][i]}]" if r["paper"] and i < len(r["paper"]) else ""
             cells.append(f"{_fmt(a['median'])} / {_fmt(a['iqm'])} ({_fmt(a['iqm_ci'][0])}–{_fmt(a['iqm_ci'][1])}){p}")
         out.append(f"| {r['label']} | {r['seeds']} | " + " | ".join(cells) + " |")
-    out += ["", "All five: fraction of seeds that ever reach all five joint motions within ±5° at 2 s (strict: "
-            "within ±5° over the last 0.2 s), and at the last trial. Trials-to-stabilize: first trial with all "
-            "five, median [quartiles] over the seeds that reach it (n/seeds).", "",
-            "| condition | ever all five | ever (strict) | at last trial | trials-to-stabilize | strict |",
-            "|---|---|---|---|---|---|"]
+    out += ["", "All five joint motions within ±5° at 2 s (strict: within ±5° over the last 0.2 s). *Ever*: the "
+            "fraction of seeds that reach it at some trial. *At t…* and *at last trial*: the fraction of seeds that "
+            "hold it in that trial (one posture per seed, so it swings from trial to trial). *Trials with all "
+            "five*: each seed's fraction of its trials, averaged over seeds (stratified-bootstrap 95% CI). "
+            "*Trials-to-stabilize*: the first trial with all five, median [quartiles] over the seeds that reach it "
+            "(n/seeds).", "",
+            f"| condition | ever all five | ever (strict) | at {' / '.join(f't{t}' for t in reported)} | at last trial "
+            "| trials with all five | trials-to-stabilize | strict |", "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         s = r["seeds"]
-        out.append(f"| {r['label']} | {r['ever5']:.2f} | {r['ever5_strict']:.2f} | {r['final5']:.2f} | "
+        at5 = " / ".join(f"{r['at'][t]['all5']:.2f}" for t in reported)
+        out.append(f"| {r['label']} | {r['ever5']:.2f} | {r['ever5_strict']:.2f} | {at5} | {r['final5']:.2f} | "
+                   f"{r['rate5']:.2f} ({r['rate5_ci'][0]:.2f}–{r['rate5_ci'][1]:.2f}) | "
                    f"{_tts_cell(r['tts_dist'], s)} | {_tts_cell(r['tts_strict_dist'], s)} |")
     return "\n".join(out) + "\n"
 
@@ -92,13 +100,14 @@ def write_csv(rows: list[dict], reported, path: Path, seeds_path: Path) -> None:
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["condition", "seeds", "trial", "median", "iqm", "iqm_ci_lo", "iqm_ci_hi", "median_ci_lo",
-                    "median_ci_hi", "mean", "paper", "ever_all5", "ever_all5_strict", "final_all5"])
+                    "median_ci_hi", "mean", "all5", "paper", "ever_all5", "ever_all5_strict", "final_all5",
+                    "trial_rate_all5", "trial_rate_all5_ci_lo", "trial_rate_all5_ci_hi"])
         for r in rows:
             for i, t in enumerate(reported):
                 a = r["at"][t]
                 paper = r["paper"][i] if r["paper"] and i < len(r["paper"]) else ""
                 w.writerow([r["label"], r["seeds"], t, a["median"], a["iqm"], *a["iqm_ci"], *a["median_ci"], a["mean"],
-                            paper, r["ever5"], r["ever5_strict"], r["final5"]])
+                            a["all5"], paper, r["ever5"], r["ever5_strict"], r["final5"], r["rate5"], *r["rate5_ci"]])
     with open(seeds_path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["condition", "seed", "trials_to_stabilize", "trials_to_stabilize_strict"])

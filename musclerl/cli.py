@@ -38,6 +38,8 @@ class Args:
     """ACRL-NGN exploration scale: paper exp(-0.5 V) or normalised exp(-0.5 V / V_range)."""
     explore_gain: float | None = None
     """Multiplies the ACRL-NGN exploration scale sigma(s) (paper: 1)."""
+    ngn_lr: float | None = None
+    """Multiplies both ACRL-NGN learning rates, alpha_V (paper 0.3) and alpha_a (paper 0.11) (paper: 1)."""
     ngn_B: float | None = None
     """ACRL-NGN control-law constant B (paper: -4); the zero-weight action is sig(-B)."""
     ml_gain: float | None = None
@@ -50,7 +52,8 @@ class Args:
     """FCM-ML set points: nbp (lengths at the NBP, the paper), static (hold the NBP against gravity by the
     reflex alone, minimum effort), balanced (as static, the reflex's resting activation inside the balance),
     restoring (as balanced; a joint motion whose target is on its range bound is pressed into the bound and
-    pushed back to it over its sampled range) or settled (shifted by a reflex-only hold, iterated)."""
+    pushed back to it over its sampled range), restoring_sampled (as restoring, that range swept also with the
+    other joints at sampled postures) or settled (shifted by a reflex-only hold, iterated)."""
     seeds: int = 3
     """Independent learners per condition (the default keeps the 12-condition run within ~10 min on 2 cores)."""
     trials: int = 300

@@ -9,6 +9,7 @@ only (no flexor/extensor labels), and the learner learns from the reward alone.
 * ``sigma``: ``paper`` σ(s) = exp(−0.5·V) or ``normalised`` σ(s) = exp(−0.5·V/V_range), with
   V_range = 2J·τ (reward_dt) or 2J·τ/Δt (printed TD), the value of holding the target forever.
 * ``explore_gain``: multiplies σ(s).
+* ``ngn_lr``: multiplies both NGN learning rates, α_V (paper 0.3) and α_a (paper 0.11).
 * ``ngn_B``: the control law's B (paper −4): the zero-weight action is sig(−B) (0.98 for −4, where the
   sigmoid's slope is 0.018, so exploration barely changes activation; 0.5 for B = 0, slope 0.25).
 * ``ngn_layout``: ``shared_grid`` (SPEC literal) or ``per_joint``.
@@ -19,8 +20,9 @@ only (no flexor/extensor labels), and the learner learns from the reward alone.
   shifted by the stretch seen after a reflex-only hold from the NBP, iterated) or ``balanced`` (as ``static``, with
   the reflex's resting activation of every muscle inside the torque balance, so the reflex alone has zero net
   torque at the NBP) or ``restoring`` (as ``balanced``, and a joint motion whose target sits on its range bound is
-  pressed into the bound and restored towards it over its whole sampled range); see :mod:`musclerl.setpoint` and
-  :mod:`musclerl.setpoint_restoring`.
+  pressed into the bound and restored towards it over its whole sampled range) or ``restoring_sampled`` (as
+  ``restoring``, with that range swept also at postures of the other joints drawn from their sampled ranges); see
+  :mod:`musclerl.setpoint` and :mod:`musclerl.setpoint_restoring`.
 """
 
 from __future__ import annotations
@@ -28,9 +30,11 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+from .agents.ngn import NGNConfig
+
 NOISES = ("uniform", "centred")
 SIGMAS = ("paper", "normalised")
-L0_RULES = ("nbp", "static", "settled", "balanced", "restoring")
+L0_RULES = ("nbp", "static", "settled", "balanced", "restoring", "restoring_sampled")
 LAYOUTS = ("shared_grid", "per_joint")
 ML_VARIANTS = ("printed", "reflex")
 
@@ -51,6 +55,7 @@ class Variant:
     noise: str = "uniform"
     sigma: str = "paper"
     explore_gain: float = 1.0
+    ngn_lr: float = 1.0
     ngn_B: float = -4.0
     ngn_layout: str = "shared_grid"
     ml_variant: str = "printed"
@@ -64,7 +69,8 @@ class Variant:
                             ("ngn_layout", LAYOUTS), ("ml_variant", ML_VARIANTS)):
             if getattr(self, name) not in known:
                 raise VariantError(name, f": unknown value {getattr(self, name)!r}; known: {list(known)}")
-        for name, op, ok in (("explore_gain", ">", self.explore_gain > 0), ("ml_gain", ">", self.ml_gain > 0),
+        for name, op, ok in (("explore_gain", ">", self.explore_gain > 0), ("ngn_lr", ">", self.ngn_lr > 0),
+                             ("ml_gain", ">", self.ml_gain > 0),
                              ("ml_rate", ">=", self.ml_rate >= 0)):
             if not ok:
                 raise VariantError(name, f" must be {op} 0, got {getattr(self, name)}")
@@ -79,6 +85,8 @@ class Variant:
             "value_scale": v_range if self.sigma == "normalised" else 1.0,
             "explore_gain": float(self.explore_gain),
             "B": float(self.ngn_B),
+            "alpha_v": NGNConfig.alpha_v * float(self.ngn_lr),
+            "alpha_a": NGNConfig.alpha_a * float(self.ngn_lr),
         }
 
     def replace(self, **kw) -> Variant:
@@ -88,10 +96,10 @@ class Variant:
 
 PRESETS: dict[str, Variant] = {
     "paper": Variant(),
-    # Session 4: l0_rule "restoring", ml_gain 100, ml_rate 0.035 (session 3: "balanced", 150, 0.05; session 2:
-    # "static", 200, 0.05): see benchmarks/RESULTS.md, "Issue 7, session 4".
-    "improved": Variant(reward_dt=True, noise="centred", sigma="normalised", ml_variant="reflex", ml_gain=100.0,
-                        ml_offset=2.0, ml_rate=0.035, l0_rule="restoring", ngn_layout="per_joint"),
+    # Session 5: l0_rule "restoring_sampled", ml_gain 150, ml_rate 0.045 (session 4: "restoring", 100, 0.035; session 3:
+    # "balanced", 150, 0.05; session 2: "static", 200, 0.05): see benchmarks/RESULTS.md, "Issue 7, session 5".
+    "improved": Variant(reward_dt=True, noise="centred", sigma="normalised", ml_variant="reflex", ml_gain=150.0,
+                        ml_offset=2.0, ml_rate=0.045, l0_rule="restoring_sampled", ngn_layout="per_joint"),
 }
 
 

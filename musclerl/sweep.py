@@ -57,16 +57,16 @@ def make_agent(algorithm: str, env: PostureEnv, reward_dt: bool = False, ngn_lay
 
 
 def _setpoint(rule: str, env: PostureEnv, params, ngn_B: float = -4.0):
-    """FCM–ML set points (M,) for ``rule`` ("static" | "balanced" | "settled" | "restoring"); see
+    """FCM–ML set points (M,) for ``rule`` ("static" | "balanced" | "settled" | "restoring" | "restoring_sampled"); see
     :mod:`musclerl.setpoint` and :mod:`musclerl.setpoint_restoring`."""
     from .setpoint import loaded_setpoints, static_setpoints
-    from .setpoint_restoring import restoring_setpoints
+    from .setpoint_restoring import N_OTHERS, restoring_setpoints
 
     if rule == "settled":
         return loaded_setpoints(env, params)[0]
     a0 = float(jax.nn.sigmoid(-ngn_B))  # the NGN's zero-weight action
-    if rule == "restoring":
-        return restoring_setpoints(env.limb, params.fcm, a0)
+    if rule in ("restoring", "restoring_sampled"):
+        return restoring_setpoints(env.limb, params.fcm, a0, others=N_OTHERS if rule == "restoring_sampled" else 0)
     return static_setpoints(env.limb, params.fcm, a0, balanced=rule == "balanced")
 
 

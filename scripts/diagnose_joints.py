@@ -1,4 +1,4 @@
-"""Issue 7, sessions 3–4: why ELW (arm), KNW and HPU (leg) are not held, rule by rule.
+"""Issue 7, sessions 3–5: why ELW (arm), KNW and HPU (leg) are not held, rule by rule.
 
 Cheap, no learning (the 16-seed ablation shows the learner adds nothing measurable in 20 or 300 trials, so the
 reflex with zero actor weights is what holds or fails). For each limb it prints (Markdown):
@@ -10,7 +10,10 @@ reflex with zero actor weights is what holds or fails). For each limb it prints 
 4. a reflex-only hold (zero NGN weights, no exploration, judged at 2 s and at 4 s) from the NBP and from
    ``--postures`` postures drawn from the *tuning* evaluation seed ``--seed`` (default 1): fraction held per
    joint and median error at 2 s, fraction holding all five at 2 s and at 4 s;
-5. for ELW, the static torque on pro_sup along ELW (other joints at the NBP), sessions 3 and 4.
+5. for ELW, the static torque on pro_sup along ELW (other joints at the NBP), sessions 3 to 5;
+6. for ELW, reflex-only holds with pro_sup's joint damping scaled (a diagnostic model copy);
+7. for the shoulder, the reflex's static torque on the plane of elevation and the elevation near the hanging posture;
+8. for the arm, where the reflex-only holds that miss at 4 s end (``--failure-postures`` postures), by kind of trap.
 
     python scripts/diagnose_joints.py --out docs/diagnosis_joints.md
 """
@@ -18,6 +21,7 @@ reflex with zero actor weights is what holds or fails). For each limb it prints 
 from __future__ import annotations
 
 import argparse
+import copy
 import dataclasses
 import sys
 from pathlib import Path
@@ -45,8 +49,10 @@ CONFIGS = {  # name -> improved-preset overrides (the session-2 preset first; th
     "balanced, gain 150 (session 3)": {"l0_rule": "balanced", "ml_gain": 150.0, "ml_rate": 0.05},
     "balanced, gain 100, rate 0.035": {"l0_rule": "balanced", "ml_gain": 100.0, "ml_rate": 0.035},
     "restoring, gain 100, rate 0.035 (session 4)": {"l0_rule": "restoring", "ml_gain": 100.0, "ml_rate": 0.035},
+    "restoring_sampled, gain 150, rate 0.045 (session 5)": {},
 }
 S3, S4 = "balanced, gain 150 (session 3)", "restoring, gain 100, rate 0.035 (session 4)"
+S5 = "restoring_sampled, gain 150, rate 0.045 (session 5)"
 
 
 def _fmt(x, d=2):
@@ -85,6 +91,18 @@ def statics(limb, groups, lines):
     lines.append("")
 
 
+def _reflex_angles(limb, g, seed, n, start="random", seconds=4.0):
+    """Paper angles (T, n, J) of a reflex-only rollout (zero weights, no exploration) of group ``g`` on ``limb``."""
+    env = PostureEnv(limb, make_backend(limb, "native"), n_envs=n)
+    agent = AgentSpec(g.agent.module, g.agent.config)
+    p = jax.tree.map(lambda x: x[0], g.params)
+    st = g.agent.module.init(g.agent.config, jax.random.PRNGKey(0), n)
+    roll = jax.jit(make_rollout(env, agent, seconds=seconds))
+    p0 = jnp.tile(p.target[None], (n, 1)) if start == "NBP" else eval_postures(env, p, seed, n)
+    _, (ang, _) = roll(p, st, p0, jax.random.PRNGKey(seed))
+    return np.asarray(ang), np.asarray(p.target), int(round(2.0 / env.control_dt)) - 1
+
+
 def holds(limb, groups, seed, n, lines):
     """Section 4: reflex-only holds from the NBP and from tuning postures (judged at 2 s, and all five at 4 s)."""
     lines += [f"Reflex-only hold, {limb.name}, zero weights ({n} postures from tuning seed {seed}); held at 2 s, as in "
@@ -92,16 +110,9 @@ def holds(limb, groups, seed, n, lines):
               "| config | start | held per joint at 2 s (" + " ".join(limb.codes) + ") | mean held | median error (°) |"
               " all five at 2 s / 4 s |", "|---|---|---|---|---|---|"]
     for name, g in groups.items():
-        env = PostureEnv(limb, make_backend(limb, "native"), n_envs=n)
-        agent = AgentSpec(g.agent.module, g.agent.config)
-        p = jax.tree.map(lambda x: x[0], g.params)
-        st = g.agent.module.init(g.agent.config, jax.random.PRNGKey(0), n)
-        roll = jax.jit(make_rollout(env, agent, seconds=4.0))
-        tgt = np.asarray(p.target)
-        two = int(round(2.0 / env.control_dt)) - 1
-        for start, p0 in (("NBP", jnp.tile(p.target[None], (n, 1))), ("random", eval_postures(env, p, seed, n))):
-            _, (ang, _) = roll(p, st, p0, jax.random.PRNGKey(seed))
-            err, err4 = np.asarray(ang)[two] - tgt, np.asarray(ang)[-1] - tgt
+        for start in ("NBP", "random"):
+            ang, tgt, two = _reflex_angles(limb, g, seed, n, start)
+            err, err4 = ang[two] - tgt, ang[-1] - tgt
             held = np.abs(err) <= 5.0
             all4 = (np.abs(err4) <= 5.0).all(1).mean()
             lines.append(f"| {name} | {start} | {' '.join(f'{x:.2f}' for x in held.mean(0))} | "
@@ -136,36 +147,134 @@ def spare_capacity(limb, paper_deg, j: int, tol: float = 0.02) -> float:
 
 
 def elw_curve(limb, groups, lines):
-    """Section 5: static pro_sup torque along ELW with the reflex (other joints at the NBP), sessions 3 and 4."""
+    """Section 5: static pro_sup torque along ELW with the reflex (other joints at the NBP), sessions 3 to 5."""
     a0 = float(jax.nn.sigmoid(4.0))
-    ps = [jax.tree.map(lambda x: x[0], groups[k].params) for k in (S3, S4)]
+    ps = [jax.tree.map(lambda x: x[0], groups[k].params) for k in (S3, S4, S5)]
     j = limb.codes.index("ELW")
     lines += ["ELW static torque with the reflex alone (+ presses into full pronation, the limit the target sits "
-              "on), for the session-3 (`balanced`) and session-4 (`restoring`) presets, and the most pronating torque "
-              "*any* activations in [0, 1] can add beyond the load while every other DoF stays balanced (bisection "
-              "on a constrained least squares):", "",
-              "| ELW (paper °) | reflex torque, session 3 (N·m) | reflex torque, session 4 (N·m) | "
-              "spare pronation capacity (N·m) |", "|---|---|---|---|"]
+              "on), other joints at the NBP, for the session-3 (`balanced`), session-4 (`restoring`) and session-5 "
+              "(`restoring_sampled`) presets, and the most pronating torque *any* activations in [0, 1] can add beyond "
+              "the load while every other DoF stays balanced (bisection on a constrained least squares):", "",
+              "| ELW (paper °) | reflex torque, session 3 (N·m) | session 4 (N·m) | session 5 (N·m) | "
+              "spare pronation capacity (N·m) |", "|---|---|---|---|---|"]
     for elw in (0, 5, 10, 15, 20, 25, 30, 40, 50, 60, 80, 120, 170):
         paper = np.asarray(limb.table.target, np.float64).copy()
         paper[j] = elw
         q = np.asarray(limb.paper_to_qpos(paper), np.float64)[limb.free_qadr]
         tau = [reflex_torque(limb, np.asarray(p.l0, np.float64), p.fcm, a0, q)[0][j] for p in ps]
-        lines.append(f"| {elw} | {tau[0]:+.3f} | {tau[1]:+.3f} | {spare_capacity(limb, paper, j):.2f} |")
+        cells = " | ".join(f"{t:+.3f}" for t in tau)
+        lines.append(f"| {elw} | {cells} | {spare_capacity(limb, paper, j):.2f} |")
     lines.append("")
+
+
+def elw_damping(limb, g, seed, n, lines):
+    """Section 6: is ELW's approach limited by pro_sup's joint damping? Reflex-only holds on a copy of the model
+    with that damping scaled (a diagnostic only; the task keeps the model's value)."""
+    dof = limb.model.joint("pro_sup_r").dofadr[0]
+    c = float(limb.model.dof_damping[dof])
+    lines += [f"ELW against `pro_sup`'s joint damping ({c:g} N·m·s/rad in myo-sim): reflex-only holds ({n} postures, "
+              "tuning seed, session-5 preset) on a copy of the model with that damping scaled — a diagnostic, the task "
+              "keeps the model's value:", "", "| pro_sup damping (N·m·s/rad) | ELW held at 2 s | all five at 2 s |"
+              " ELW held at 4 s |", "|---|---|---|---|"]
+    j = limb.codes.index("ELW")
+    for scale in (1.0, 0.5, 0.25):
+        model = copy.copy(limb.model)
+        model.dof_damping[dof] = c * scale
+        ang, tgt, two = _reflex_angles(dataclasses.replace(limb, model=model), g, seed, n)
+        held = np.abs(ang[two] - tgt) <= 5.0
+        lines.append(f"| {c * scale:g} | {held[:, j].mean():.2f} | {held.all(1).mean():.2f} | "
+                     f"{(np.abs(ang[-1, :, j] - tgt[j]) <= 5.0).mean():.2f} |")
+    lines.append("")
+
+
+def failures(limb, name, g, seed, n, lines):
+    """Section 8: where the arm's reflex-only holds end when they miss at 4 s, by kind of trap."""
+    ang, tgt, two = _reflex_angles(limb, g, seed, n)
+    end = ang[-1]
+    held2 = float((np.abs(ang[two] - tgt) <= 5.0).all(1).mean())
+    miss = ~(np.abs(end - tgt) <= 5.0).all(1)
+    elv, elw, shv, shw = (limb.codes.index(c) for c in ("ELV", "ELW", "SHV", "SHW"))
+    kinds = {
+        "hanging (SHV = SHW = 0: elevation at its bound)": (np.abs(end[:, shv]) < 1) & (np.abs(end[:, shw]) < 1),
+        "elbow at full extension (ELV > −2°)": end[:, elv] > -2.0,
+        "arm overhead (SHV < −100°)": end[:, shv] < -100.0,
+    }
+    lines += [f"Where the reflex-only holds of {name} end when they miss at 4 s ({n} postures, tuning seed "
+              f"{seed}): {int(miss.sum())} misses. All five are held at 2 s from {held2:.2f} of the postures, at 4 s "
+              f"from {1 - miss.mean():.2f}.", "",
+              f"| end state | misses | their median end angles ({' '.join(limb.codes)}) |", "|---|---|---|"]
+    left = miss.copy()
+    for kind, sel in kinds.items():
+        k = left & sel
+        left &= ~sel
+        med = _fmt(np.median(end[k], 0), 0) if k.any() else "—"
+        lines.append(f"| {kind} | {int(k.sum())} | {med} |")
+    lines.append(f"| other | {int(left.sum())} | {_fmt(np.median(end[left], 0), 0) if left.any() else '—'} |")
+    lines += ["", f"(ELW at {_fmt(end[miss][:, elw], 0)} in those misses.)", ""]
+
+
+def shoulder_field(limb, g, lines, figure: Path | None = None):
+    """Section 7: the reflex's static torque on the shoulder pair near the hanging posture (other joints at the NBP),
+    reduced through the ``shoulder1_r2 = −elv_angle`` coupling."""
+    a0 = float(jax.nn.sigmoid(4.0))
+    p = jax.tree.map(lambda x: x[0], g.params)
+    iphi, ibeta = limb.table.shoulder
+    q0 = np.asarray(limb.target_qpos, np.float64)[limb.free_qadr]
+    phis = (-90, -60, -30, 0, 30, 60, 90, 120)
+    lines += ["The shoulder near the hanging posture: static torque of the reflex alone (session-5 preset) on the "
+              "plane of elevation φ / on the elevation β (N·m, + turns φ positive / raises the arm), other joints at "
+              "the NBP (target φ = 39°, β = 49°):", "",
+              "| β (°) \\ φ (°) | " + " | ".join(str(x) for x in phis) + " |", "|---" * (len(phis) + 1) + "|"]
+    for beta in (0, 2, 5, 10, 20, 30, 49):
+        cells = []
+        for phi in phis:
+            q = q0.copy()
+            q[iphi], q[ibeta] = np.deg2rad(phi), np.deg2rad(beta)
+            t = reflex_torque(limb, np.asarray(p.l0, np.float64), p.fcm, a0, q)[0]
+            cells.append(f"{t[iphi]:+.1f} / {t[ibeta]:+.1f}")
+        lines.append(f"| {beta} | " + " | ".join(cells) + " |")
+    lines.append("")
+    if figure is None:
+        return
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    lo, hi = limb.model_range_deg[iphi]
+    grid = np.linspace(lo, hi, 91)
+    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    for beta in (0, 5, 10, 20):
+        tau = []
+        for phi in grid:
+            q = q0.copy()
+            q[iphi], q[ibeta] = np.deg2rad(phi), np.deg2rad(beta)
+            tau.append(reflex_torque(limb, np.asarray(p.l0, np.float64), p.fcm, a0, q)[0][ibeta])
+        ax.plot(grid, tau, label=f"β = {beta}°")
+    ax.axhline(0, color="k", lw=0.8)
+    ax.axvline(float(np.rad2deg(q0[iphi])), color="k", ls="--", lw=0.8, label="target φ")
+    ax.set(xlabel="plane of elevation φ (°, model range)", ylabel="reflex torque on elevation β (N·m)",
+           title="Arm hanging: the reflex lifts it only for φ above about −20°")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    figure.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(figure, dpi=120)
+    plt.close(fig)
+    lines += [f"![elevation torque near the hanging posture]({figure.parent.name}/{figure.name})", ""]
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=1, help="tuning evaluation seed for the random postures")
     ap.add_argument("--postures", type=int, default=32)
+    ap.add_argument("--failure-postures", type=int, default=128, help="postures for the arm's 4-s failure census")
     ap.add_argument("--out", type=Path, default=None)
     a = ap.parse_args(argv)
-    if a.postures < 1:
-        print("error: --postures must be >= 1", file=sys.stderr)
+    if a.postures < 1 or a.failure_postures < 1:
+        print("error: --postures and --failure-postures must be >= 1", file=sys.stderr)
         return 2
     enable_compilation_cache()
-    lines = ["# Why ELW, KNW and HPU are not held (issue 7, sessions 3 and 4)", "",
+    lines = ["# Why ELW, KNW and HPU are not held (issue 7, sessions 3 to 5)", "",
              f"Generated by `python scripts/diagnose_joints.py` (tuning seed {a.seed}).", ""]
     for limb_name in HARD:
         groups = {}
@@ -178,6 +287,11 @@ def main(argv=None) -> int:
         holds(limb, groups, a.seed, a.postures, lines)
         if limb_name == "right_arm":
             elw_curve(limb, groups, lines)
+            elw_damping(limb, groups[S5], a.seed, a.postures, lines)
+            fig = a.out.parent / "figures" / "shoulder_hanging_field.png" if a.out else None
+            shoulder_field(limb, groups[S5], lines, fig)
+            for name in (S4, S5):
+                failures(limb, name, groups[name], a.seed, a.failure_postures, lines)
     text = "\n".join(lines)
     print(text)
     if a.out:

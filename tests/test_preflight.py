@@ -20,6 +20,7 @@ SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[Healt
 KNOWN = {"limbs": LIMBS, "algorithms": sweep.ALGORITHMS, "fcms": sweep.FCMS, "ml_variants": ("printed", "reflex"),
          "ngn_layout": ("shared_grid", "per_joint"), "backend": ("auto", "native", "mjx", "warp")}
 COUNTS = ("seeds", "trials", "envs_per_learner", "checkpoint_every")
+OPTIONAL = ("ml_variants", "ngn_layout")  # Args fields typed ``... | None``
 TRIED = {"n": 0}  # bad inputs tried, printed at the end of the module (run with -s to see it)
 
 
@@ -77,8 +78,8 @@ name_chars = st.text(string.ascii_letters + string.digits + "_.", min_size=1, ma
 @SETTINGS
 @given(option=st.sampled_from(sorted(KNOWN)), bad=name_chars, keep=st.booleans(), data=st.data())
 def test_unknown_names(tmp_path, capsys, nothing_compiles, option, bad, keep, data):
-    if bad in KNOWN[option]:
-        bad = bad + "_x"
+    if bad in KNOWN[option] or (bad == "None" and option in OPTIONAL):
+        bad = bad + "_x"  # "None" is tyro's spelling of "unset" for an optional option, not a bad name
     plural = option not in ("ngn_layout", "backend")
     values = [data.draw(st.sampled_from(KNOWN[option]))] if keep and plural else []
     expect_refused([flag(option), *values, bad], tmp_path / "run", [flag(option), repr(bad)], capsys)

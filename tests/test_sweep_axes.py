@@ -79,3 +79,6 @@ def test_stratified_bootstrap_and_summary():
     assert np.array_equal(r["tts"][:2], [2, 3]) and np.isnan(r["tts"][2])
     assert r["ever5"] == pytest.approx(2 / 3) and r["ever5_strict"] == pytest.approx(1 / 3)
     assert r["final5"] == pytest.approx(2 / 3) and r["at"][3]["median"] == 5.0
+    assert (r["at"][1]["all5"], r["at"][3]["all5"]) == (0.0, pytest.approx(2 / 3))
+    assert r["rate5"] == pytest.approx((2 / 3 + 1 / 3 + 0) / 3)  # per-seed rates 2/3, 1/3, 0
+    assert r["rate5_ci"][0] <= r["rate5"] <= r["rate5_ci"][1]

@@ -36,6 +36,26 @@ def test_value_range_normalisation_by_hand():
     np.testing.assert_allclose(ngn.exploration_scale(cfg, v), 2.0 * np.exp([-0.0, -0.5, -0.1]), rtol=1e-6)
 
 
+def test_learning_rate_scale_multiplies_both_rates_and_the_updates():
+    kw = preset("improved", ngn_lr=10.0).ngn_kwargs(5)
+    assert (kw["alpha_v"], kw["alpha_a"]) == (pytest.approx(3.0), pytest.approx(1.1))
+    cfgs = [ngn.NGNConfig(n_muscles=3, n_joints=1, **preset("paper", ngn_lr=lr).ngn_kwargs(1)) for lr in (1.0, 4.0)]
+    obs = jnp.full((2, 10), 0.3)
+    out = []
+    for cfg in cfgs:
+        st = ngn.init(cfg, jax.random.PRNGKey(0), n_envs=2)
+        action, aux = ngn.act(cfg, st, obs, jax.random.PRNGKey(1))
+        new, _ = ngn.update(cfg, st, obs, action, aux, jnp.ones(2), obs * 0.5, jnp.zeros(2, bool))
+        out.append((np.asarray(new.v), np.asarray(new.w)))
+    assert np.abs(out[0][0]).max() > 0 and np.abs(out[0][1]).max() > 0
+    np.testing.assert_allclose(out[1][0], 4.0 * out[0][0], rtol=1e-5)  # from zero weights, Δ ∝ α
+    np.testing.assert_allclose(out[1][1], 4.0 * out[0][1], rtol=1e-5)
+    with pytest.raises(ValueError, match="ngn_lr must be > 0"):
+        Variant(ngn_lr=0.0)
+    with pytest.raises(ValueError, match="--ngn-lr must be > 0"):
+        Args(preset="improved", ngn_lr=-1.0).validate()
+
+
 def test_centred_noise_has_zero_mean_and_drives_the_actor_update():
     cfg = ngn.NGNConfig(n_muscles=4, n_joints=1, noise_offset=0.5)
     st = ngn.init(cfg, jax.random.PRNGKey(0), n_envs=4096)

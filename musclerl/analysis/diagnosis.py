@@ -10,13 +10,13 @@ from ..agents import ngn
 
 
 def holding_load(limb) -> dict:
-    """Torques at the NBP, at rest, on the five free DoFs (N·m, the *model's* joint directions).
+    """Torques at the NBP, at rest, on the five free joint motions (N·m, the *model's* joint directions).
 
     Returns ``joints`` (model joint names), ``required`` (J,): what the muscles' active force must supply
     to hold the NBP (qfrc_bias minus the passive joint forces and the muscles' passive force),
     ``per_muscle`` (M, J): the torque of each muscle at full activation (act = 1) minus its passive part,
     and ``capacity_pos``/``capacity_neg`` (J,): the sum of the positive/negative per-muscle torques.
-    The DoFs slaved by equality constraints are left out (their load goes to the constraint).
+    Torques on DoFs slaved by equality constraints are reduced onto their masters (:meth:`Limb.free_jacobian`).
     """
     m = limb.model
     d = mujoco.MjData(m)
@@ -25,14 +25,15 @@ def holding_load(limb) -> dict:
     d.act[:] = 0.0
     mujoco.mj_forward(m, d)
     dof = np.asarray(limb.free_dadr)
-    base = d.qfrc_actuator[dof].copy()
-    required = d.qfrc_bias[dof] - d.qfrc_passive[dof] - base
+    jt = limb.free_jacobian(np.asarray(limb.target_qpos, np.float64)[limb.free_qadr]).T
+    base = jt @ d.qfrc_actuator
+    required = jt @ (d.qfrc_bias - d.qfrc_passive) - base
     per = np.zeros((m.nu, len(dof)))
     for i in range(m.nu):
         d.act[:] = 0.0
         d.act[m.actuator_actadr[i]] = 1.0
         mujoco.mj_forward(m, d)
-        per[i] = d.qfrc_actuator[dof] - base
+        per[i] = jt @ d.qfrc_actuator - base
     names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, int(m.dof_jntid[k])) for k in dof]
     return {"joints": names, "required": required, "per_muscle": per,
             "capacity_pos": np.clip(per, 0, None).sum(0), "capacity_neg": np.clip(per, None, 0).sum(0)}
@@ -63,7 +64,8 @@ def reflex_torque(limb, l0, fcm, action0: float, q_free) -> tuple[np.ndarray, np
 
     The limb rests at model angles ``q_free`` (J,) radians (couplings applied); every muscle's activation is its
     steady value ``action0 · u_max`` (the zero-weight action times the reflex ceiling at its length, rate term 0)
-    for set points ``l0`` (M,) metres. Net = actuator + passive − bias (gravity), so 0 means a static equilibrium.
+    for set points ``l0`` (M,) metres. Net = actuator + passive − bias (gravity), reduced onto the free joint
+    motions through the couplings (:meth:`Limb.free_jacobian`), so 0 means a static equilibrium.
     """
     m = limb.model
     d = mujoco.MjData(m)
@@ -74,8 +76,8 @@ def reflex_torque(limb, l0, fcm, action0: float, q_free) -> tuple[np.ndarray, np
     u = action0 / (1.0 + np.exp(-sign * (-gain * dl + offset)))
     d.act[:] = u
     mujoco.mj_forward(m, d)
-    dof = np.asarray(limb.free_dadr)
-    return (d.qfrc_actuator + d.qfrc_passive - d.qfrc_bias)[dof], u
+    jt = limb.free_jacobian(np.asarray(q_free, np.float64)).T
+    return jt @ (d.qfrc_actuator + d.qfrc_passive - d.qfrc_bias), u
 
 
 def reflex_stiffness(limb, l0, fcm, action0: float, h_deg: float = 0.5) -> np.ndarray:
