@@ -13,8 +13,8 @@ the press below) and re-solves every muscle's set point so that, with the reflex
    (a soft constraint: softplus of the shortfall, summed over the samples).
 
 ``restoring_sampled`` (session 5) adds rows to 2: the same angles of that motion with the *other* joints at
-:data:`N_OTHERS` postures drawn uniformly from their sampled ranges (NumPy seed :data:`OTHERS_SEED`, apart from any
-training or evaluation seed), and keeps closer to ``balanced`` (penalty :data:`PENALTY_SAMPLED`). Along the line
+:data:`N_OTHERS` postures drawn uniformly from their sampled ranges (an independent NumPy generator, seed
+:data:`OTHERS_SEED`), and keeps closer to ``balanced`` (penalty :data:`PENALTY_SAMPLED`). Along the line
 through the NBP alone the reflex restores the forearm, but during a trial the shoulder and elbow are still moving,
 and there the pronating torque was weaker or reversed.
 
