@@ -83,25 +83,24 @@ class Limb:
         return q
 
     def free_jacobian(self, q_free) -> np.ndarray:
-        """∂qvel/∂q_free (nv, J) at free model angles ``q_free`` (J,) radians, NumPy float64.
+        """∂qvel/∂q_free (..., nv, J) at free model angles ``q_free`` (..., J) radians, NumPy float64.
 
-        1 on each free DoF and the coupling polynomial's slope on each slaved DoF (hinge and slide joints). A
-        generalised force f (nv,) on the model reduces to the five joint motions as ``J.T @ f``: that, not f on
-        the free DoFs alone, is what must vanish at a static equilibrium under the equality constraints (the
-        constraint carries a slaved DoF's load back to its master, e.g. ``shoulder1_r2 = −elv_angle`` on the arm,
-        the knee translations on the leg).
+        1 on each free DoF and the coupling polynomial's slope on each slaved DoF (hinge and slide joints, so
+        qpos and qvel share addresses). A generalised force f (nv,) on the model reduces to the five joint motions
+        as ``J.T @ f``: that, not f on the free DoFs alone, is what must vanish at a static equilibrium under the
+        equality constraints (the constraint carries a slaved DoF's load back to its master, e.g.
+        ``shoulder1_r2 = −elv_angle`` on the arm, the knee translations on the leg).
         """
         q_free = np.asarray(q_free, np.float64)
         m = self.model
         if m.nq != m.nv or not np.isin(m.jnt_type, (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)).all():
             raise ValueError(f"{self.name}: free_jacobian needs hinge and slide joints only (nq = nv)")
-        jac = np.zeros((m.nv, self.n_joints))
-        jac[self.free_dadr, np.arange(self.n_joints)] = 1.0
+        jac = np.zeros(q_free.shape[:-1] + (m.nv, self.n_joints))
+        jac[..., self.free_dadr, np.arange(self.n_joints)] = 1.0
         q_master0 = m.qpos0[self.free_qadr]
         for adr, master, poly in zip(self.coupled_qadr, self.coupled_master, self.coupled_poly, strict=True):
-            x = q_free[master] - q_master0[master]
-            dof = m.jnt_dofadr[int(np.nonzero(m.jnt_qposadr == adr)[0][0])]
-            jac[dof, master] += sum(k * poly[k] * x ** (k - 1) for k in range(1, 5))
+            x = q_free[..., master] - q_master0[master]
+            jac[..., adr, master] += sum(k * poly[k] * x ** (k - 1) for k in range(1, 5))
         return jac
 
     def paper_to_qpos(self, paper_deg):

@@ -108,15 +108,11 @@ def free_to_qpos_np(limb: Limb, q_free: np.ndarray, j: int) -> tuple[np.ndarray,
     q_free = np.atleast_2d(np.asarray(q_free, np.float64))
     qpos = np.repeat(limb.model.qpos0[None].astype(np.float64), len(q_free), 0)
     qpos[:, limb.free_qadr] = q_free
-    dq = np.zeros_like(qpos)
-    dq[:, limb.free_qadr[j]] = 1.0
     for c, (adr, master) in enumerate(zip(limb.coupled_qadr, limb.coupled_master, strict=True)):
         x = q_free[:, master] - limb.model.qpos0[limb.free_qadr[master]]
         poly = limb.coupled_poly[c]
         qpos[:, adr] = limb.model.qpos0[adr] + sum(poly[k] * x**k for k in range(5))
-        if master == j:
-            dq[:, adr] = sum(k * poly[k] * x ** (k - 1) for k in range(1, 5))
-    return qpos, dq
+    return qpos, limb.free_jacobian(q_free)[:, :, j]  # hinge/slide joints: qpos and qvel addresses coincide
 
 
 def _check_inside(limb: Limb, paper: np.ndarray, code: str) -> None:
