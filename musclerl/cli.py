@@ -40,6 +40,10 @@ class Args:
     """Multiplies the ACRL-NGN exploration scale sigma(s) (paper: 1)."""
     ngn_lr: float | None = None
     """Multiplies both ACRL-NGN learning rates, alpha_V (paper 0.3) and alpha_a (paper 0.11) (paper: 1)."""
+    reward_sigma: float | None = None
+    """Width of the reward's angle term in degrees (paper sigma_r: 100)."""
+    reward_sigma_rate: float | None = None
+    """Width of the reward's angular-velocity term in deg/s (paper: sigma_r, 100)."""
     ngn_B: float | None = None
     """ACRL-NGN control-law constant B (paper: -4); the zero-weight action is sig(-B)."""
     ml_gain: float | None = None
@@ -54,6 +58,10 @@ class Args:
     restoring (as balanced; a joint motion whose target is on its range bound is pressed into the bound and
     pushed back to it over its sampled range), restoring_sampled (as restoring, that range swept also with the
     other joints at sampled postures) or settled (shifted by a reflex-only hold, iterated)."""
+    biceps_path: str | None = None
+    """Arm model's biceps path at the elbow: myo-sim (as shipped; near full extension the biceps stops flexing,
+    and extends with the forearm pronated) or elbow_cylinder (both heads over myo-sim's elbow cylinder; they keep
+    flexing, as the biceps of published data does)."""
     seeds: int = 3
     """Independent learners per condition (the default keeps the 12-condition run within ~10 min on 2 cores)."""
     trials: int = 300

@@ -31,8 +31,9 @@ TRIAL_SECONDS = 2.0
 class EnvParams:
     """Array parameters of the task (all vmappable). Degrees unless stated.
 
-    target (J,), sample_lo/sample_hi (J,) paper convention; l0 (M,) metres; reward_sigma (σ_r = 100)
-    and effort_cost (c = 0.01) of the reward; fcm: the feedback control model.
+    target (J,), sample_lo/sample_hi (J,) paper convention; l0 (M,) metres; reward_sigma (σ_r = 100, deg:
+    the width of the angle term), reward_sigma_rate (deg/s: the width of the angular-velocity term; the paper
+    uses σ_r for both) and effort_cost (c = 0.01) of the reward; fcm: the feedback control model.
     """
 
     target: jax.Array
@@ -40,6 +41,7 @@ class EnvParams:
     sample_hi: jax.Array
     l0: jax.Array
     reward_sigma: jax.Array
+    reward_sigma_rate: jax.Array
     effort_cost: jax.Array
     fcm: FCMParams
 
@@ -61,10 +63,14 @@ class EnvState:
     nan_resets: jax.Array  # (B,) int32, cumulative within the trial
 
 
-def reward_fn(dtheta, dtheta_dot, u, sigma=100.0, cost=0.01):
-    """SPEC §3 reward, (..., ): Σ_j exp(−(dθ_j/σ)²) + exp(−(dθ̇_j/σ)²) − c Σ_m u_m² (deg, deg/s)."""
+def reward_fn(dtheta, dtheta_dot, u, *, sigma=100.0, cost=0.01, sigma_rate=None):
+    """SPEC §3 reward, (..., ): Σ_j exp(−(dθ_j/σ)²) + exp(−(dθ̇_j/σ_rate)²) − c Σ_m u_m².
+
+    dθ (..., J) deg, dθ̇ (..., J) deg/s, u (..., M); σ in deg, σ_rate in deg/s (``None``: σ, as in the paper).
+    """
+    sigma_rate = sigma if sigma_rate is None else sigma_rate
     return (
-        jnp.sum(jnp.exp(-((dtheta / sigma) ** 2)) + jnp.exp(-((dtheta_dot / sigma) ** 2)), axis=-1)
+        jnp.sum(jnp.exp(-((dtheta / sigma) ** 2)) + jnp.exp(-((dtheta_dot / sigma_rate) ** 2)), axis=-1)
         - cost * jnp.sum(u**2, axis=-1)
     )
 
@@ -91,6 +97,7 @@ class PostureEnv:
             sample_hi=jnp.asarray(t.sample_range[:, 1], f32),
             l0=jnp.asarray(self.limb.l0, f32),
             reward_sigma=jnp.asarray(100.0, f32),
+            reward_sigma_rate=jnp.asarray(100.0, f32),
             effort_cost=jnp.asarray(0.01, f32),
             fcm=fcm if fcm is not None else make_fcm("none", self.n_muscles, self.n_joints),
         )
@@ -145,7 +152,8 @@ class PostureEnv:
         obs, angle, vel = self._observe(params, phys)
         m = slice(2 * j, 2 * j + self.n_muscles)
         dl_rate = jnp.where(bad[..., None], 0.0, (obs[..., m] - state.obs[..., m]) / self.control_dt)
-        reward = reward_fn(obs[..., :j], obs[..., j : 2 * j], u, params.reward_sigma, params.effort_cost)
+        reward = reward_fn(obs[..., :j], obs[..., j : 2 * j], u, sigma=params.reward_sigma, cost=params.effort_cost,
+                           sigma_rate=params.reward_sigma_rate)
         step = state.step + 1
         return state.replace(
             phys=phys, obs=obs, reward=reward, done=step >= self.trial_steps, step=step, angle=angle,

@@ -13,6 +13,11 @@ only (no flexor/extensor labels), and the learner learns from the reward alone.
 * ``ngn_B``: the control law's B (paper −4): the zero-weight action is sig(−B) (0.98 for −4, where the
   sigmoid's slope is 0.018, so exploration barely changes activation; 0.5 for B = 0, slope 0.25).
 * ``ngn_layout``: ``shared_grid`` (SPEC literal) or ``per_joint``.
+* ``biceps_path``: the arm model's biceps path at the elbow, ``myo-sim`` (as shipped) or ``elbow_cylinder`` (both
+  heads over myo-sim's elbow cylinder, so that they keep flexing at full extension, as the biceps of published
+  data does; a model choice, not a controller one: see :func:`musclerl.limbs.build.wrap_biceps_on_elbow_cylinder`).
+* ``reward_sigma`` (deg), ``reward_sigma_rate`` (deg/s): the widths of the reward's angle and velocity terms
+  (paper σ_r = 100 for both; at 100 the angle term differs by 0.0025 per joint between 0° and 5° of error).
 * ``ml_variant``, ``ml_gain``, ``ml_offset``: the FCM–ML sigmoid (see :mod:`musclerl.feedback`); ``ml_rate``
   (s): a spindle-like rate term, FCM–ML reads Δl + ml_rate·dΔl/dt (damps the reflex's limit cycles).
 * ``l0_rule``: ``nbp`` (l_m0 = length at the NBP, the paper); ``static`` (set points at which the reflex
@@ -31,6 +36,7 @@ import dataclasses
 from dataclasses import dataclass
 
 from .agents.ngn import NGNConfig
+from .limbs.build import BICEPS_PATHS
 
 NOISES = ("uniform", "centred")
 SIGMAS = ("paper", "normalised")
@@ -58,18 +64,24 @@ class Variant:
     ngn_lr: float = 1.0
     ngn_B: float = -4.0
     ngn_layout: str = "shared_grid"
+    reward_sigma: float = 100.0
+    reward_sigma_rate: float = 100.0
     ml_variant: str = "printed"
     ml_gain: float = 500.0
     ml_offset: float = 5.0
     ml_rate: float = 0.0
     l0_rule: str = "nbp"
+    biceps_path: str = "myo-sim"
 
     def __post_init__(self):
         for name, known in (("noise", NOISES), ("sigma", SIGMAS), ("l0_rule", L0_RULES),
-                            ("ngn_layout", LAYOUTS), ("ml_variant", ML_VARIANTS)):
+                            ("ngn_layout", LAYOUTS), ("ml_variant", ML_VARIANTS),
+                            ("biceps_path", BICEPS_PATHS)):
             if getattr(self, name) not in known:
                 raise VariantError(name, f": unknown value {getattr(self, name)!r}; known: {list(known)}")
         for name, op, ok in (("explore_gain", ">", self.explore_gain > 0), ("ngn_lr", ">", self.ngn_lr > 0),
+                             ("reward_sigma", ">", self.reward_sigma > 0),
+                             ("reward_sigma_rate", ">", self.reward_sigma_rate > 0),
                              ("ml_gain", ">", self.ml_gain > 0),
                              ("ml_rate", ">=", self.ml_rate >= 0)):
             if not ok:
@@ -113,4 +125,4 @@ def preset(name: str, **overrides) -> Variant:
     return PRESETS[name].replace(**overrides)
 
 
-__all__ = ["L0_RULES", "NOISES", "PRESETS", "SIGMAS", "Variant", "VariantError", "preset"]
+__all__ = ["BICEPS_PATHS", "L0_RULES", "NOISES", "PRESETS", "SIGMAS", "Variant", "VariantError", "preset"]

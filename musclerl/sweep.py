@@ -10,7 +10,7 @@ import numpy as np
 from .agents import ddpg, ngn
 from .env import PostureEnv
 from .feedback import ja_matrix, make_fcm
-from .limbs import DEFAULT_INTEGRATOR, DEFAULT_TIMESTEP, load_limb
+from .limbs import DEFAULT_INTEGRATOR, DEFAULT_TIMESTEP, load_limb, model_options
 from .physics import make_backend
 from .presets import Variant
 from .train import HISTORY_TRIALS, AgentSpec, Progress, make_train
@@ -78,12 +78,14 @@ def build_groups(limbs, algorithms, fcms, ml_variants, backend="auto", envs_per_
     ``timestep`` (s) and ``integrator`` ("euler" | "rk4" | "implicitfast") set the physics substep
     (see :func:`musclerl.limbs.load_limb`); the control period stays 0.01 s.
     Each group gets its own physics backend (the native backend keeps per-environment host state).
-    ``variant`` (issue 7) sets the NGN knobs, the FCM–ML gain/offset and the l_m0 rule of FCM–ML conditions.
+    ``variant`` (issue 7) sets the NGN knobs, the reward widths, the FCM–ML gain/offset, the l_m0 rule of FCM–ML
+    conditions and the arm's biceps path.
     """
     v = variant or Variant(reward_dt=reward_dt, ngn_layout=ngn_layout)
     groups = []
     for limb_name in limbs:
-        limb = load_limb(limb_name, muscles, timestep=timestep, integrator=integrator)
+        limb = load_limb(limb_name, muscles, timestep=timestep, integrator=integrator,
+                         **model_options(biceps_path=v.biceps_path))
         coef, _ = ja_matrix(limb_name, limb.muscles, limb.codes)
         conds, fcm_params = [], []
         for f in fcms:
@@ -95,7 +97,9 @@ def build_groups(limbs, algorithms, fcms, ml_variants, backend="auto", envs_per_
         l0s = None
         for alg in algorithms:
             env = PostureEnv(limb, make_backend(limb, backend), n_envs=envs_per_learner)
-            per_cond = [env.default_params(f) for f in fcm_params]
+            per_cond = [env.default_params(f).replace(reward_sigma=jax.numpy.float32(v.reward_sigma),
+                                                      reward_sigma_rate=jax.numpy.float32(v.reward_sigma_rate))
+                        for f in fcm_params]
             if v.l0_rule != "nbp":
                 if l0s is None:  # the same set points for every algorithm of this limb
                     l0s = [_setpoint(v.l0_rule, env, p, v.ngn_B) if c[0] == "ml" else p.l0

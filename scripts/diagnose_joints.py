@@ -1,4 +1,4 @@
-"""Issue 7, sessions 3–5: why ELW (arm), KNW and HPU (leg) are not held, rule by rule.
+"""Issue 7, sessions 3–6: why ELW (arm), KNW and HPU (leg) are not held, rule by rule.
 
 Cheap, no learning (the 16-seed ablation shows the learner adds nothing measurable in 20 or 300 trials, so the
 reflex with zero actor weights is what holds or fails). For each limb it prints (Markdown):
@@ -13,7 +13,10 @@ reflex with zero actor weights is what holds or fails). For each limb it prints 
 5. for ELW, the static torque on pro_sup along ELW (other joints at the NBP), sessions 3 to 5;
 6. for ELW, reflex-only holds with pro_sup's joint damping scaled (a diagnostic model copy);
 7. for the shoulder, the reflex's static torque on the plane of elevation and the elevation near the hanging posture;
-8. for the arm, where the reflex-only holds that miss at 4 s end (``--failure-postures`` postures), by kind of trap.
+8. for the arm, where the reflex-only holds that miss at 4 s end (``--failure-postures`` postures), by kind of trap;
+9. for the elbow's extension stop, the elbow flexors' moment arms along ELV against published data, the
+   reflex's static torque per muscle at full extension, and the census of 8 with the biceps routed over the elbow
+   cylinder (``biceps_path="elbow_cylinder"``).
 
     python scripts/diagnose_joints.py --out docs/diagnosis_joints.md
 """
@@ -53,6 +56,10 @@ CONFIGS = {  # name -> improved-preset overrides (the session-2 preset first; th
 }
 S3, S4 = "balanced, gain 150 (session 3)", "restoring, gain 100, rate 0.035 (session 4)"
 S5 = "restoring_sampled, gain 150, rate 0.045 (session 5)"
+BICEPS_CONFIGS = {  # section 9: the same census on the arm with biceps_path="elbow_cylinder"
+    "the session-5 preset with the biceps on the elbow cylinder": {},
+    "the same with gain 125, rate 0.04": {"ml_gain": 125.0, "ml_rate": 0.04},
+}
 
 
 def _fmt(x, d=2):
@@ -213,6 +220,55 @@ def failures(limb, name, g, seed, n, lines):
     lines += ["", f"(ELW at {_fmt(end[miss][:, elw], 0)} in those misses.)", ""]
 
 
+ELBOW_MUSCLES = ("BIClong", "BICshort", "BRA", "BRD", "PT", "TRIlong")
+
+
+def elbow_stop(limb, g, lines):
+    """Section 9: why the reflex pushes a fully extended elbow into its stop (other joints at the NBP)."""
+    from musclerl.limbs.refdata import DATA_DIR, load_dataset
+
+    data = load_dataset(DATA_DIR / "pigeon1996_elbow_regressions.csv").curves
+    elv = np.array([-88.0, -60.0, -30.0, -15.0, -10.0, -5.0, 0.0])
+    cols = [m for m in ELBOW_MUSCLES if m in limb.muscles]
+    ma = joint_sweep(limb, "ELV", elv).moment_arm_cm[:, [limb.muscles.index(m) for m in cols]]
+    at90 = np.asarray(limb.table.target, np.float64).copy()
+    at90[limb.codes.index("ELW")] = 90.0  # the data's forearm posture
+    bic = [limb.muscles.index(m) for m in ("BIClong", "BICshort") if m in limb.muscles]
+    ma90 = joint_sweep(limb, "ELV", elv, at90).moment_arm_cm[:, bic]
+    ref = {k: np.interp(elv, *data[k]) for k in ("BIC", "BRA", "BRD", "TRI") if k in data}
+    lines += ["The elbow's extension stop: moment arms about ELV (cm/rad, paper convention, − flexes the elbow) of "
+              "the model with the other joints at the NBP (forearm fully pronated, ELW 0), the biceps heads also "
+              "with the forearm at ELW 90 (the data's posture), and Pigeon et al. (1996)'s regressions of cadaver "
+              "data for the whole muscle (`assets/moment_arm_data`):", "",
+              "| ELV (paper °) | " + " | ".join(cols) + " | BIClong / BICshort at ELW 90 | data BIC / BRA / BRD / TRI "
+              "|",
+              "|---|" + "---|" * (len(cols) + 2)]
+    for i, a in enumerate(elv):
+        cells = " | ".join(f"{x:+.2f}" for x in ma[i])
+        d = " / ".join(f"{ref[k][i]:+.2f}" if k in ref else "—" for k in ("BIC", "BRA", "BRD", "TRI"))
+        lines.append(f"| {a:.0f} | {cells} | {' / '.join(f'{x:+.2f}' for x in ma90[i])} | {d} |")
+    a0 = float(jax.nn.sigmoid(4.0))
+    p = jax.tree.map(lambda x: x[0], g.params)
+    l0 = np.asarray(p.l0, np.float64)
+    j, e = limb.codes.index("ELV"), limb.table.model_joint.index("elbow_flexion_r")
+    k = [limb.muscles.index(m) for m in cols]
+    lines += ["", "The reflex's static torque on the elbow (N·m, + flexes; session-5 preset, other joints at the NBP), "
+              "per muscle (activation u and strain Δl in brackets), with the joints' passive torque, gravity and the "
+              "net (their sum):", "",
+              "| ELV (paper °) | " + " | ".join(cols) + " | other muscles | joint passive | gravity | net |",
+              "|---|" + "---|" * (len(cols) + 4)]
+    for a in (-88.0, -30.0, -10.0, 0.0):
+        paper = np.asarray(limb.table.target, np.float64).copy()
+        paper[j] = a
+        q = np.asarray(limb.paper_to_qpos(paper), np.float64)[limb.free_qadr]
+        net, u, parts = reflex_torque(limb, l0, p.fcm, a0, q, breakdown=True)
+        per, dl = parts["per_muscle"][:, e], parts["strain"]
+        cells = " | ".join(f"{per[i]:+.2f} ({u[i]:.2f}, {100 * dl[i]:+.1f} %)" for i in k)
+        lines.append(f"| {a:.0f} | {cells} | {per.sum() - per[k].sum():+.2f} | {parts['passive'][e]:+.2f} | "
+                     f"{parts['gravity'][e]:+.2f} | {net[e]:+.2f} |")
+    lines.append("")
+
+
 def shoulder_field(limb, g, lines, figure: Path | None = None):
     """Section 7: the reflex's static torque on the shoulder pair near the hanging posture (other joints at the NBP),
     reduced through the ``shoulder1_r2 = −elv_angle`` coupling."""
@@ -274,7 +330,7 @@ def main(argv=None) -> int:
         print("error: --postures and --failure-postures must be >= 1", file=sys.stderr)
         return 2
     enable_compilation_cache()
-    lines = ["# Why ELW, KNW and HPU are not held (issue 7, sessions 3 to 5)", "",
+    lines = ["# Why ELW, KNW and HPU are not held (issue 7, sessions 3 to 6)", "",
              f"Generated by `python scripts/diagnose_joints.py` (tuning seed {a.seed}).", ""]
     for limb_name in HARD:
         groups = {}
@@ -292,6 +348,11 @@ def main(argv=None) -> int:
             shoulder_field(limb, groups[S5], lines, fig)
             for name in (S4, S5):
                 failures(limb, name, groups[name], a.seed, a.failure_postures, lines)
+            elbow_stop(limb, groups[S5], lines)
+            for name, over in BICEPS_CONFIGS.items():
+                v = preset("improved", biceps_path="elbow_cylinder", **over)
+                g = build_groups((limb_name,), ("ngn",), ("ml",), (v.ml_variant,), "native", variant=v)[0]
+                failures(g.env.limb, name, g, a.seed, a.failure_postures, lines)
     text = "\n".join(lines)
     print(text)
     if a.out:

@@ -127,3 +127,43 @@ def test_reference_data_load_and_convert(tmp_path):
     bad.write_text("# citation: x\nmuscle,source_deg,source_cm\nBRA,1,2\n")
     with pytest.raises(LimbConfigError, match="bad.csv.*obtained"):
         load_dataset(bad)
+
+
+def test_biceps_on_the_elbow_cylinder_stays_a_flexor_at_full_extension():
+    """With the forearm pronated (the NBP) myo-sim's biceps turns extending near full extension, and at the data's
+    forearm posture (ELW 90) it is ≈ 0 where Pigeon et al. (1996) give −1.7 cm/rad at ELV −5 (flexing).
+    ``biceps_path="elbow_cylinder"`` keeps both heads flexing there, moves towards the data and changes nothing
+    else: no other muscle's path, no muscle parameter, no tendon property."""
+    from musclerl.limbs.refdata import DATA_DIR, load_dataset
+
+    shipped, fixed = load_limb("right_arm", "paper"), load_limb("right_arm", "paper", biceps_path="elbow_cylinder")
+    assert (shipped.biceps_path, fixed.biceps_path) == ("myo-sim", "elbow_cylinder")
+    elv = [-88.0, -60.0, -5.0, 0.0]
+    heads = [shipped.muscles.index(m) for m in ("BIClong", "BICshort")]
+    a = joint_sweep(shipped, "ELV", elv).moment_arm_cm[:, heads]
+    b = joint_sweep(fixed, "ELV", elv).moment_arm_cm[:, heads]
+    assert (a[2:] > 0.4).all() and (b[2:] < -0.6).all()  # paper convention: − flexes the elbow
+    np.testing.assert_allclose(b[:2], a[:2], atol=1e-9)
+    at90 = np.asarray(shipped.table.target, np.float64).copy()
+    at90[shipped.codes.index("ELW")] = 90.0
+    angles, data = load_dataset(DATA_DIR / "pigeon1996_elbow_regressions.csv").curves["BIC"]
+    ref = np.interp(-5.0, angles, data)
+    a90 = joint_sweep(shipped, "ELV", [-5.0], at90).moment_arm_cm[0, heads]
+    b90 = joint_sweep(fixed, "ELV", [-5.0], at90).moment_arm_cm[0, heads]
+    assert ref < -1.5 and (np.abs(b90 - ref) < np.abs(a90 - ref)).all() and (b90 < 0).all()
+    others = [i for i in range(shipped.n_muscles) if i not in heads]
+    np.testing.assert_allclose(joint_sweep(fixed, "ELV", elv).moment_arm_cm[:, others],
+                               joint_sweep(shipped, "ELV", elv).moment_arm_cm[:, others], atol=1e-9)
+    for f in ("actuator_gainprm", "actuator_biasprm", "actuator_lengthrange", "body_mass"):
+        np.testing.assert_array_equal(getattr(fixed.model, f), getattr(shipped.model, f))
+    ms, mf = shipped.model, fixed.model
+    names = [ms.tendon(i).name for i in range(ms.ntendon)]
+    for f in ("tendon_stiffness", "tendon_damping", "tendon_frictionloss", "tendon_armature", "tendon_limited",
+              "tendon_range", "tendon_margin", "tendon_solref_lim", "tendon_solimp_lim", "tendon_width"):
+        np.testing.assert_array_equal([getattr(mf, f)[mf.tendon(n).id] for n in names],
+                                      [getattr(ms, f)[ms.tendon(n).id] for n in names], err_msg=f)
+    leg = load_limb("right_leg", "paper", biceps_path="elbow_cylinder")  # no biceps: the same model
+    np.testing.assert_array_equal(leg.l0, load_limb("right_leg", "paper").l0)
+    assert leg.biceps_path == "myo-sim"
+    with pytest.raises(LimbConfigError, match="unknown biceps_path 'straight'"):
+        load_limb("right_arm", "paper", biceps_path="straight")

@@ -72,6 +72,10 @@ def test_reward_by_hand():
     u = jnp.array([[0.5, 1.0, 0.0]])
     expect = sum(np.exp(-((x / 100.0) ** 2)) for x in [10, -20, 0, 100, 5, 0, 50, -100, 0, 0]) - 0.01 * 1.25
     np.testing.assert_allclose(reward_fn(dth, dv, u)[0], expect, rtol=1e-6)
+    # separate widths (deg for the angle term, deg/s for the velocity term)
+    expect2 = (sum(np.exp(-((x / 10.0) ** 2)) for x in [10, -20, 0, 100, 5])
+               + sum(np.exp(-((x / 50.0) ** 2)) for x in [0, 50, -100, 0, 0]) - 0.01 * 1.25)
+    np.testing.assert_allclose(reward_fn(dth, dv, u, sigma=10.0, sigma_rate=50.0)[0], expect2, rtol=1e-6)
 
 
 @pytest.fixture(scope="module")

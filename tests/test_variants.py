@@ -216,3 +216,23 @@ def test_env_rate_is_the_length_change_per_control_step(arm):
     m = slice(2 * arm.n_joints, 2 * arm.n_joints + arm.n_muscles)
     np.testing.assert_allclose(s2.dl_rate, (s2.obs[:, m] - s1.obs[:, m]) / env.control_dt, rtol=1e-5, atol=1e-6)
     assert float(jnp.abs(s2.dl_rate).max()) > 0.0
+
+
+def test_reward_widths_reach_every_condition_and_bad_widths_are_named():
+    from musclerl.env import reward_fn
+    from musclerl.sweep import build_groups
+
+    v = preset("paper", reward_sigma=10.0, reward_sigma_rate=40.0)
+    (g,) = build_groups(["right_arm"], ["ngn"], ["ml", "none"], ["printed"], variant=v)
+    np.testing.assert_array_equal(np.asarray(g.params.reward_sigma), [10.0, 10.0])
+    np.testing.assert_array_equal(np.asarray(g.params.reward_sigma_rate), [40.0, 40.0])
+    state = g.env.reset(jax.tree.map(lambda x: x[0], g.params), jax.random.PRNGKey(0))
+    step = g.env.step(jax.tree.map(lambda x: x[0], g.params), state, jnp.full((g.env.n_envs, g.env.n_muscles), 0.5))
+    j, u = g.env.n_joints, step.u
+    expect = reward_fn(step.obs[:, :j], step.obs[:, j:2 * j], u, sigma=10.0, sigma_rate=40.0)
+    np.testing.assert_allclose(step.reward, expect, rtol=1e-6)
+    assert abs(float(step.reward[0]) - float(reward_fn(step.obs[:, :j], step.obs[:, j:2 * j], u)[0])) > 1e-3
+    with pytest.raises(ValueError, match="reward_sigma must be > 0"):
+        Variant(reward_sigma=0.0)
+    with pytest.raises(ValueError, match="--reward-sigma-rate must be > 0"):
+        Args(preset="improved", reward_sigma_rate=-5.0).validate()

@@ -59,13 +59,15 @@ def basis_coverage(config: ngn.NGNConfig, obs: np.ndarray) -> dict:
     return {"effective": eff, "max_log_b": mx}
 
 
-def reflex_torque(limb, l0, fcm, action0: float, q_free) -> tuple[np.ndarray, np.ndarray]:
+def reflex_torque(limb, l0, fcm, action0: float, q_free, breakdown: bool = False):
     """Net static torque (J,) N·m on the free DoFs (model directions) with the FCM–ML reflex alone, and u (M,).
 
     The limb rests at model angles ``q_free`` (J,) radians (couplings applied); every muscle's activation is its
     steady value ``action0 · u_max`` (the zero-weight action times the reflex ceiling at its length, rate term 0)
     for set points ``l0`` (M,) metres. Net = actuator + passive − bias (gravity), reduced onto the free joint
     motions through the couplings (:meth:`Limb.free_jacobian`), so 0 means a static equilibrium.
+    ``breakdown`` adds a dict: ``per_muscle`` (M, J) each muscle's torque (active and passive), ``passive``
+    (J,) the joints' own passive torque, ``gravity`` (J,) −bias, ``strain`` (M,) (l − l0)/l0; net is their sum.
     """
     m = limb.model
     d = mujoco.MjData(m)
@@ -77,7 +79,14 @@ def reflex_torque(limb, l0, fcm, action0: float, q_free) -> tuple[np.ndarray, np
     d.act[:] = u
     mujoco.mj_forward(m, d)
     jt = limb.free_jacobian(np.asarray(q_free, np.float64)).T
-    return jt @ (d.qfrc_actuator + d.qfrc_passive - d.qfrc_bias), u
+    net = jt @ (d.qfrc_actuator + d.qfrc_passive - d.qfrc_bias)
+    if not breakdown:
+        return net, u
+    moment = np.zeros((m.nu, m.nv))
+    mujoco.mju_sparse2dense(moment, d.actuator_moment, d.moment_rownnz, d.moment_rowadr, d.moment_colind)
+    parts = {"per_muscle": (moment * d.actuator_force[:, None]) @ jt.T, "passive": jt @ d.qfrc_passive,
+             "gravity": -(jt @ d.qfrc_bias), "strain": dl}
+    return net, u, parts
 
 
 def reflex_stiffness(limb, l0, fcm, action0: float, h_deg: float = 0.5) -> np.ndarray:

@@ -161,6 +161,55 @@ def _prune_unused_elements(spec: mujoco.MjSpec, model: mujoco.MjModel) -> None:
             spec.delete(x)
 
 
+BICEPS_PATHS = ("myo-sim", "elbow_cylinder")
+_ELBOW_CYLINDER = "ElbowBICBRD_ellipsoid_wrap"  # myo-sim's elbow wrap of BRD (radius 1.5 cm, about the elbow)
+_ELBOW_SIDE = "Elbow_BIC_BRD_ellipsoid_BICshort_5_sidesite_r"
+_TENDON_PROPS = ("width", "rgba", "group", "material", "limited", "range", "actfrclimited", "actfrcrange", "margin",
+                 "stiffness", "damping", "frictionloss", "armature", "springlength", "solref_limit", "solimp_limit",
+                 "solref_friction", "solimp_friction", "userdata")
+_BICEPS = {"BICshort_tendon": None, "BIClong_tendon": "BIClong_BIClong-P8_r"}  # tendon -> site the wrap follows
+
+
+def wrap_biceps_on_elbow_cylinder(spec: mujoco.MjSpec) -> None:
+    """Route both biceps heads over myo-sim's elbow cylinder (the one BRD wraps) instead of as shipped.
+
+    As shipped, BICshort wraps a 1.6-cm sphere and BIClong nothing at the elbow (the XML defines an ellipsoid for
+    it that its tendon does not use). With the forearm fully pronated (the NBP) both moment arms turn extending
+    near full extension (+0.8 cm/rad at ELV = 0, shoulder at the NBP); at ELW 90, the posture of Pigeon et al.
+    (1996), they are ≈ +0.1 against the data's −1.5 (flexing) for the whole biceps. On the cylinder, both with
+    BICshort's side site (BRD's too), they flex there (at ELV = 0: BIClong / BICshort −0.85 / −0.93 cm/rad
+    pronated, −0.44 / −0.51 at ELW 90) and are unchanged from 30° of flexion on. Rebuilds the two tendons (they
+    move to the end of the tendon list; everything else addresses them through their actuators). Raises
+    LimbConfigError if the model lacks a part.
+    """
+    for name, after in _BICEPS.items():
+        old = spec.tendon(name)
+        if old is None:
+            raise LimbConfigError(f"biceps_path: the model has no tendon {name!r}")
+        path = [(int(w.type), w.target.name, getattr(w.sidesite, "name", "")) for w in old.path]
+        props = {k: np.copy(getattr(old, k)) if isinstance(getattr(old, k), np.ndarray) else getattr(old, k)
+                 for k in _TENDON_PROPS}
+        spec.delete(old)
+        new = spec.add_tendon(name=name)
+        for k, v in props.items():
+            setattr(new, k, v)
+        inserted = 0
+        for kind, target, side in path:
+            if kind == int(mujoco.mjtWrap.mjWRAP_SITE):
+                new.wrap_site(target)
+            elif target.startswith("Elbow_BIC_BRD"):
+                new.wrap_geom(_ELBOW_CYLINDER, _ELBOW_SIDE)
+                inserted += 1
+            else:
+                new.wrap_geom(target, side)
+            if target == after:
+                new.wrap_geom(_ELBOW_CYLINDER, _ELBOW_SIDE)
+                inserted += 1
+        if inserted != 1:
+            raise LimbConfigError(f"biceps_path: {name!r} has {inserted} elbow wraps to route, expected 1 "
+                                  "(myo-sim's biceps paths changed)")
+
+
 def build_models(
     table: JointTable,
     muscles: list | None,
@@ -168,13 +217,18 @@ def build_models(
     shoulder_rhythm: bool,
     timestep: float,
     integrator: int = mujoco.mjtIntegrator.mjINT_EULER,
+    biceps_path: str = "myo-sim",
 ) -> tuple[mujoco.MjModel, mujoco.MjModel, list, list]:
     """Compile (physics model, render model, kept muscle names, coupling equality names).
 
     ``muscles`` None keeps every muscle that crosses a free joint; a list keeps exactly those
     (each must cross one). ``timestep`` is the physics substep in seconds.
     """
+    if biceps_path not in BICEPS_PATHS:
+        raise LimbConfigError(f"unknown biceps_path {biceps_path!r}; known: {list(BICEPS_PATHS)}")
     spec = base_spec(table.model_name)
+    if biceps_path == "elbow_cylinder" and table.model_name == "myoarm_r":
+        wrap_biceps_on_elbow_cylinder(spec)
     kept, couplings = _kept_joints(spec, table, shoulder_rhythm)
     _prune_joints(spec, table, kept, couplings)
     spec.option.timestep = timestep

@@ -53,6 +53,7 @@ class Limb:
     model_range_deg: np.ndarray  # (J, 2) model joint limits, degrees
     target_qpos: np.ndarray  # (nq,) the NBP
     l0: np.ndarray  # (M,) musculotendon lengths at the NBP, metres
+    biceps_path: str = "myo-sim"  # see musclerl.limbs.build.BICEPS_PATHS
 
     @property
     def n_joints(self) -> int:
@@ -166,13 +167,15 @@ def load_limb(
     integrator: str = DEFAULT_INTEGRATOR,
     muscle_names: tuple[str, ...] | None = None,
     table_path: str | None = None,
+    biceps_path: str = "myo-sim",
 ) -> Limb:
     """Build limb ``name`` ("right_arm" | "right_leg") with muscle set ``muscles`` ("paper" | "all").
 
     ``muscle_names`` overrides the set with an explicit list of model actuator names.
     ``timestep`` is the physics substep (s) and ``integrator`` its MuJoCo integrator ("euler" |
     "rk4" | "implicitfast"; ValueError for another name); ``shoulder_rhythm`` keeps the shoulder-girdle couplings;
-    ``table_path`` replaces ``assets/joint_motions.toml``.
+    ``table_path`` replaces ``assets/joint_motions.toml``. ``biceps_path`` ("myo-sim" | "elbow_cylinder", the arm
+    only) routes the biceps over myo-sim's elbow cylinder (:func:`musclerl.limbs.build.wrap_biceps_on_elbow_cylinder`).
     Raises LimbConfigError for an unknown limb, muscle set or muscle name, or a table whose target
     lies outside the model's joint range.
     """
@@ -186,7 +189,7 @@ def load_limb(
     table = load_table(name) if table_path is None else load_table(name, table_path)
     wanted = list(muscle_names) if muscle_names is not None else (_paper_muscles(name) if muscles == "paper" else None)
     model, render, kept, couplings = build_models(table, wanted, shoulder_rhythm=shoulder_rhythm, timestep=timestep,
-                                                   integrator=integ)
+                                                   integrator=integ, biceps_path=biceps_path)
     free_qadr = np.array([model.joint(j).qposadr[0] for j in table.model_joint])
     free_dadr = np.array([model.joint(j).dofadr[0] for j in table.model_joint])
     rng = np.rad2deg(np.array([model.joint(j).range for j in table.model_joint]))
@@ -203,11 +206,18 @@ def load_limb(
         render_model=render, muscles=tuple(kept), couplings=tuple(couplings), free_qadr=free_qadr,
         free_dadr=free_dadr, coupled_qadr=cq, coupled_master=cm, coupled_poly=cp, model_range_deg=rng,
         target_qpos=np.zeros(model.nq), l0=np.zeros(len(kept)),
+        biceps_path=biceps_path if table.model_name == "myoarm_r" else "myo-sim",
     )
     target_qpos = np.asarray(limb.paper_to_qpos(table.target), np.float64)
     object.__setattr__(limb, "target_qpos", target_qpos)
     object.__setattr__(limb, "l0", muscle_lengths(model, target_qpos))
     return limb
+
+
+def model_options(biceps_path: str = "myo-sim") -> dict:
+    """:func:`load_limb` keyword arguments for the model options given: empty for the defaults, so that equal limbs
+    share one cache entry (``lru_cache`` tells an omitted argument from the same value given)."""
+    return {} if biceps_path == "myo-sim" else {"biceps_path": biceps_path}
 
 
 def muscle_lengths(model: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
