@@ -69,7 +69,7 @@ def evaluate(groups, sweep, carry, phys, eval_seed, n_eval):
     """Per group, evaluated under ``phys``: angle traces (C, S, T, E, J) paper deg, NaN resets, control dt; seconds."""
     from musclerl.env import PostureEnv
     from musclerl.evaluate import eval_postures, make_rollout
-    from musclerl.limbs import load_limb, model_options
+    from musclerl.limbs import load_limb
     from musclerl.physics import make_backend
     from musclerl.sweep import to_numpy
     from musclerl.train import AgentSpec
@@ -77,7 +77,7 @@ def evaluate(groups, sweep, carry, phys, eval_seed, n_eval):
     envs = {}
     for g in groups:
         limb = load_limb(g.limb, g.env.limb.muscle_set, timestep=phys[1], integrator=phys[0],
-                         **model_options(biceps_path=g.env.limb.biceps_path))
+                         biceps_path=g.env.limb.biceps_path)
         envs[g.name] = PostureEnv(limb, make_backend(limb, "native"), n_envs=n_eval)
 
     def run_all(carry):

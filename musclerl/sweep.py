@@ -10,7 +10,7 @@ import numpy as np
 from .agents import ddpg, ngn
 from .env import PostureEnv
 from .feedback import ja_matrix, make_fcm
-from .limbs import DEFAULT_INTEGRATOR, DEFAULT_TIMESTEP, load_limb, model_options
+from .limbs import DEFAULT_INTEGRATOR, DEFAULT_TIMESTEP, load_limb
 from .physics import make_backend
 from .presets import Variant
 from .train import HISTORY_TRIALS, AgentSpec, Progress, make_train
@@ -84,8 +84,7 @@ def build_groups(limbs, algorithms, fcms, ml_variants, backend="auto", envs_per_
     v = variant or Variant(reward_dt=reward_dt, ngn_layout=ngn_layout)
     groups = []
     for limb_name in limbs:
-        limb = load_limb(limb_name, muscles, timestep=timestep, integrator=integrator,
-                         **model_options(biceps_path=v.biceps_path))
+        limb = load_limb(limb_name, muscles, timestep=timestep, integrator=integrator, biceps_path=v.biceps_path)
         coef, _ = ja_matrix(limb_name, limb.muscles, limb.codes)
         conds, fcm_params = [], []
         for f in fcms:

@@ -117,3 +117,22 @@ def test_balanced_leg_setpoints_balance_the_knee_through_its_couplings():
     mujoco.mj_forward(leg.model, d)
     net = leg.free_jacobian(q).T @ (d.qfrc_actuator + d.qfrc_passive - d.qfrc_bias)
     assert np.abs(net).max() < 1.0
+
+
+def test_reflex_torque_breakdown_is_virtual_work_and_sums_to_the_net(limb):
+    from musclerl.analysis.diagnosis import reflex_torque
+    from musclerl.feedback import make_fcm
+
+    q = _postures(limb)[1]
+    fcm = make_fcm("ml", limb.n_muscles, limb.n_joints, ml_variant="reflex", ml_gain=100.0, ml_offset=2.0)
+    l0 = np.asarray(limb.l0, np.float64) * 0.97  # every muscle somewhat stretched: the reflex is on
+    net, u, parts = reflex_torque(limb, l0, fcm, 0.98, q, breakdown=True)
+    assert (u > 0.05).any()
+    np.testing.assert_allclose(parts["per_muscle"].sum(0) + parts["passive"] + parts["gravity"], net, atol=1e-9)
+    d = _posture(limb, q)
+    d.act[:] = u
+    mujoco.mj_forward(limb.model, d)
+    dl = np.stack([_fd(lambda x: _posture(limb, x).actuator_length.copy(), q, j) for j in range(limb.n_joints)], 1)
+    force = d.actuator_force.copy()
+    np.testing.assert_allclose(parts["per_muscle"], dl * force[:, None], atol=1e-3 * np.abs(force).max() * 0.05)
+    np.testing.assert_allclose(parts["strain"], (d.actuator_length - l0) / l0, atol=1e-6)  # posture via float32

@@ -2,18 +2,17 @@
 
 from .convention import LIMBS, JointTable, LimbConfigError, load_table, model_to_paper_deg, paper_to_model_deg
 from .limb import (
-                   DEFAULT_INTEGRATOR,
-                   DEFAULT_TIMESTEP,
-                   INTEGRATORS,
-                   MUSCLE_SETS,
-                   Limb,
-                   load_limb,
-                   model_options,
-                   muscle_lengths,
+    DEFAULT_INTEGRATOR,
+    DEFAULT_TIMESTEP,
+    INTEGRATORS,
+    MUSCLE_SETS,
+    Limb,
+    load_limb,
+    muscle_lengths,
 )
 
 __all__ = [
     "DEFAULT_INTEGRATOR", "DEFAULT_TIMESTEP", "INTEGRATORS", "LIMBS", "MUSCLE_SETS", "JointTable", "Limb",
-    "LimbConfigError", "load_limb", "load_table", "model_options", "model_to_paper_deg", "muscle_lengths",
+    "LimbConfigError", "load_limb", "load_table", "model_to_paper_deg", "muscle_lengths",
     "paper_to_model_deg",
 ]

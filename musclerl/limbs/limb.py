@@ -157,7 +157,6 @@ def _couplings(model: mujoco.MjModel, couplings, free_qadr):
     return np.array(qadr, int), np.array(master, int), np.array(poly, np.float64).reshape(-1, 5)
 
 
-@functools.lru_cache(maxsize=16)
 def load_limb(
     name: str,
     muscles: str = "all",
@@ -179,6 +178,11 @@ def load_limb(
     Raises LimbConfigError for an unknown limb, muscle set or muscle name, or a table whose target
     lies outside the model's joint range.
     """
+    return _load_limb(name, muscles, shoulder_rhythm, timestep, integrator, muscle_names, table_path, biceps_path)
+
+
+@functools.lru_cache(maxsize=16)  # keyed on every argument by position: a default given or omitted is one entry
+def _load_limb(name, muscles, shoulder_rhythm, timestep, integrator, muscle_names, table_path, biceps_path) -> Limb:
     if name not in LIMBS:
         raise LimbConfigError(f"unknown limb {name!r}; known limbs: {list(LIMBS)}")
     if muscles not in MUSCLE_SETS:
@@ -212,12 +216,6 @@ def load_limb(
     object.__setattr__(limb, "target_qpos", target_qpos)
     object.__setattr__(limb, "l0", muscle_lengths(model, target_qpos))
     return limb
-
-
-def model_options(biceps_path: str = "myo-sim") -> dict:
-    """:func:`load_limb` keyword arguments for the model options given: empty for the defaults, so that equal limbs
-    share one cache entry (``lru_cache`` tells an omitted argument from the same value given)."""
-    return {} if biceps_path == "myo-sim" else {"biceps_path": biceps_path}
 
 
 def muscle_lengths(model: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
