@@ -223,8 +223,9 @@ def failures(limb, name, g, seed, n, lines):
 ELBOW_MUSCLES = ("BIClong", "BICshort", "BRA", "BRD", "PT", "TRIlong")
 
 
-def elbow_stop(limb, g, lines):
-    """Section 9: why the reflex pushes a fully extended elbow into its stop (other joints at the NBP)."""
+def elbow_stop(limb, g, lines, figure: Path | None = None):
+    """Section 9: why the reflex pushes a fully extended elbow into its stop (other joints at the NBP); with
+    ``figure``, also plots the biceps moment arms along ELV (model pronated, at ELW 90, corrected; data)."""
     from musclerl.limbs.refdata import DATA_DIR, load_dataset
 
     data = load_dataset(DATA_DIR / "pigeon1996_elbow_regressions.csv").curves
@@ -267,6 +268,40 @@ def elbow_stop(limb, g, lines):
         lines.append(f"| {a:.0f} | {cells} | {per.sum() - per[k].sum():+.2f} | {parts['passive'][e]:+.2f} | "
                      f"{parts['gravity'][e]:+.2f} | {net[e]:+.2f} |")
     lines.append("")
+    if figure is not None:
+        _biceps_figure(limb, data["BIC"], at90, figure)
+        lines += [f"![biceps moment arm near full extension]({figure.parent.name}/{figure.name})", ""]
+
+
+def _biceps_figure(limb, data, at90, figure: Path):
+    """BIClong/BICshort moment arms along ELV: myo-sim's path (pronated, ELW 90), the corrected one, and the data."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from musclerl.limbs import load_limb
+
+    fixed = load_limb(limb.name, limb.muscle_set, biceps_path="elbow_cylinder")
+    elv = np.linspace(-130.0, 0.0, 53)
+    fig, axes = plt.subplots(1, 2, figsize=(8.4, 3.4), sharey=True)
+    for ax, head in zip(axes, ("BIClong", "BICshort"), strict=True):
+        i = limb.muscles.index(head)
+        for lb, at, style, label in ((limb, None, "C0-", "myo-sim, forearm pronated (NBP)"),
+                                     (limb, at90, "C0--", "myo-sim, ELW 90"),
+                                     (fixed, None, "C1-", "elbow_cylinder, pronated"),
+                                     (fixed, at90, "C1--", "elbow_cylinder, ELW 90")):
+            ax.plot(elv, joint_sweep(lb, "ELV", elv, at).moment_arm_cm[:, i], style, label=label)
+        ax.plot(*data, "ko", ms=4, label="Pigeon et al. 1996 (whole biceps, ELW 90)")
+        ax.axhline(0.0, color="0.6", lw=0.8)
+        ax.set_title(head)
+        ax.set_xlabel("ELV (paper °; 0 = full extension)")
+    axes[0].set_ylabel("moment arm (cm/rad; − flexes)")
+    axes[1].legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    figure.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(figure, dpi=120)
+    plt.close(fig)
 
 
 def shoulder_field(limb, g, lines, figure: Path | None = None):
@@ -348,7 +383,8 @@ def main(argv=None) -> int:
             shoulder_field(limb, groups[S5], lines, fig)
             for name in (S4, S5):
                 failures(limb, name, groups[name], a.seed, a.failure_postures, lines)
-            elbow_stop(limb, groups[S5], lines)
+            elbow_stop(limb, groups[S5], lines,
+                       a.out.parent / "figures" / "elbow_biceps_moment_arm.png" if a.out else None)
             for name, over in BICEPS_CONFIGS.items():
                 v = preset("improved", biceps_path="elbow_cylinder", **over)
                 g = build_groups((limb_name,), ("ngn",), ("ml",), (v.ml_variant,), "native", variant=v)[0]
