@@ -9,6 +9,10 @@ After the rename we add ``<step>/musclerl_manifest.json`` (size and SHA-256 of e
 belongs to a different configuration, or that cannot be read, with a message naming the checkpoint
 and what is wrong. A step without a manifest (written before manifests existed, or killed between
 the rename and the manifest) is complete but unverifiable: it is used with a warning.
+
+Each checkpoint also records its array format (``format/``, ``{"version": FORMAT_VERSION}``). Version 1 (no
+``format`` item: written before it existed) stored the ACRL–NGN actor weights basis-major, (K, M); version 2 stores
+them muscle-major, (M, K) (:class:`musclerl.agents.ngn.NGNState`). ``restore`` reads either.
 """
 
 from __future__ import annotations
@@ -26,6 +30,8 @@ import orbax.checkpoint as ocp
 from . import testhooks
 
 MANIFEST = "musclerl_manifest.json"
+FORMAT_VERSION = 2
+_FORMAT = "format"
 TMP_SUFFIX = ocp.path.atomicity.TMP_DIR_SUFFIX  # orbax's temporary directories: "<step>.orbax-checkpoint-tmp*"
 
 
@@ -102,6 +108,7 @@ def save(directory: Path, trials_done: int, carry, logs, config: dict) -> None:
             args=ocp.args.Composite(
                 state=ocp.args.StandardSave({"carry": carry, "logs": logs}),
                 config=ocp.args.JsonSave(config),
+                **{_FORMAT: ocp.args.JsonSave({"version": FORMAT_VERSION})},
             ),
         )
         mgr.wait_until_finished()
@@ -159,6 +166,35 @@ def check_config(directory: Path, config: dict, defaults: dict | None = None) ->
     return step
 
 
+def format_version(directory: Path, step: int) -> int:
+    """The array format of checkpoint ``step`` (module docstring): 1 if it has no ``format`` item."""
+    if not (Path(directory) / str(step) / _FORMAT).exists():
+        return 1
+    try:
+        with _manager(directory, read_only=True) as mgr:
+            record = mgr.restore(step, args=ocp.args.Composite(**{_FORMAT: ocp.args.JsonRestore()}))[_FORMAT]
+        version = int(record["version"])
+    except Exception as e:
+        raise CheckpointError(f"checkpoint {directory}/{step} has an unreadable format record: {e}") from e
+    if version > FORMAT_VERSION:
+        raise CheckpointError(f"checkpoint {directory}/{step} has format version {version}, newer than this musclerl "
+                              f"reads ({FORMAT_VERSION}): upgrade musclerl")
+    return version
+
+
+def _ngn_weights_swapped(tree):
+    """``tree`` with the last two axes of every NGN actor weight array swapped (format 1 ↔ 2)."""
+    from .agents.ngn import NGNState
+
+    def swap(x):
+        if isinstance(x, jax.ShapeDtypeStruct):
+            return jax.ShapeDtypeStruct(x.shape[:-2] + x.shape[-1:] + x.shape[-2:-1], x.dtype)
+        return np.swapaxes(np.asarray(x), -1, -2)
+
+    return jax.tree.map(lambda n: n.replace(w=swap(n.w)) if isinstance(n, NGNState) else n, tree,
+                        is_leaf=lambda n: isinstance(n, NGNState))
+
+
 def restore(directory: Path, template_carry, template_logs, config: dict, defaults: dict | None = None):
     """Load the newest checkpoint into the shapes of the templates: ``(trials_done, carry, logs)``.
 
@@ -166,12 +202,17 @@ def restore(directory: Path, template_carry, template_logs, config: dict, defaul
     differs from ``config`` (naming the differing keys), or if its arrays cannot be read.
     """
     step = check_config(directory, config, defaults)
+    version = format_version(directory, step)
     abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, {"carry": template_carry, "logs": template_logs})
+    if version < 2:
+        abstract = _ngn_weights_swapped(abstract)
     try:
         with _manager(directory, read_only=True) as mgr:
             state = mgr.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract)))["state"]
     except Exception as e:
         raise CheckpointError(f"checkpoint {directory}/{step} is corrupt or does not match this run: {e}") from e
+    if version < 2:
+        state = _ngn_weights_swapped(state)
     leaves = jax.tree.leaves(state)
     if any(not np.all(np.isfinite(np.asarray(x))) for x in leaves if np.issubdtype(np.asarray(x).dtype, np.floating)):
         raise CheckpointError(f"checkpoint {directory}/{step} holds non-finite learner state")

@@ -55,10 +55,20 @@ class AgentSpec:
     def init(self, key, n_envs):
         return self.module.init(self.config, key, n_envs)
 
-    def act(self, state, obs, key, explore=True, noise=None):
-        if noise is None:
-            return self.module.act(self.config, state, obs, key, explore)
-        return self.module.act(self.config, state, obs, key, explore, noise=noise)
+    @property
+    def has_features(self) -> bool:
+        """Whether the module computes per-state features that ``act`` and ``update`` can be handed."""
+        return hasattr(self.module, "features")
+
+    def features(self, obs):
+        """The module's ``features(config, obs)``; call only where :attr:`has_features`."""
+        return self.module.features(self.config, obs)
+
+    def act(self, state, obs, key, explore=True, noise=None, features=None):
+        kw = {} if noise is None else {"noise": noise}
+        if features is not None:
+            kw["features"] = features
+        return self.module.act(self.config, state, obs, key, explore, **kw)
 
     def step_inputs(self, key, steps: int, n_envs: int, explore=True):
         """Scan inputs for ``steps`` control steps: ``(keys (S,), noise (S, E, M) or None)``.
@@ -72,8 +82,9 @@ class AgentSpec:
         noise = None if draw is None else jax.vmap(lambda k: draw(self.config, k, n_envs))(keys)
         return keys, noise
 
-    def update(self, state, obs, action, aux, reward, next_obs, done):
-        return self.module.update(self.config, state, obs, action, aux, reward, next_obs, done)
+    def update(self, state, obs, action, aux, reward, next_obs, done, next_features=None):
+        kw = {} if next_features is None else {"next_features": next_features}
+        return self.module.update(self.config, state, obs, action, aux, reward, next_obs, done, **kw)
 
 
 @struct.dataclass
@@ -122,17 +133,22 @@ def make_train(
         k_reset, k_steps = jax.random.split(key)
         s0 = env.reset(params, k_reset)
 
-        def control_step(carry, xs):
-            s, a_state, ret = carry
-            k, noise = xs
-            action, aux = agent.act(a_state, s.obs, k, noise=noise)
-            s2 = env.step(params, s, action)
-            a_state, _ = agent.update(a_state, s.obs, action, aux, s2.reward, s2.obs, s2.done)
-            return (s2, a_state, ret + s2.reward), (s2.angle, s2.u)
+        # The features of s (NGN: the bases b(s)) are computed once, as those of s' one step before, and carried:
+        # the numbers act and update would compute, without XLA recomputing them inside the update's loops (issue 8).
+        feats = agent.features if agent.has_features else (lambda obs: None)
 
-        carry0 = (s0, agent_state, jnp.zeros(env.n_envs))
+        def control_step(carry, xs):
+            s, a_state, ret, f = carry
+            k, noise = xs
+            action, aux = agent.act(a_state, s.obs, k, noise=noise, features=f)
+            s2 = env.step(params, s, action)
+            f2 = feats(s2.obs)
+            a_state, _ = agent.update(a_state, s.obs, action, aux, s2.reward, s2.obs, s2.done, next_features=f2)
+            return (s2, a_state, ret + s2.reward, f2), (s2.angle, s2.u)
+
+        carry0 = (s0, agent_state, jnp.zeros(env.n_envs), feats(s0.obs))
         xs = agent.step_inputs(k_steps, steps, env.n_envs)
-        (s, agent_state, ret), (angle, u) = jax.lax.scan(control_step, carry0, xs)
+        (s, agent_state, ret, _), (angle, u) = jax.lax.scan(control_step, carry0, xs)
         within = jnp.abs(params.target - angle) <= STABLE_DEG  # (S, E, J)
         log = TrialLog(
             final_angle=s.angle,

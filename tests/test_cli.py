@@ -187,3 +187,28 @@ def test_divergence_inside_training_is_reset_and_counted(full_run, tmp_path, mon
             compared += 1
             changed += not np.array_equal(xb[:, 1], xc[:, 1])
     assert compared >= 4 and changed >= 2  # the faulted learners did learn from other trajectories
+
+
+def test_format_1_checkpoint_restores_with_basis_major_weights(full_run, tmp_path):
+    """A checkpoint written before the format record stored the NGN actor weights (K, M); restore transposes them."""
+    import shutil
+
+    import jax
+    import numpy as np
+
+    args = cli.args_of_run(full_run)
+    _, _, carry, logs = cli.rebuild(args)
+    step, new, new_logs = checkpoint.restore(full_run / "checkpoints", carry, logs, args.run_config(),
+                                             defaults=cli.checkpoint_defaults)
+    assert checkpoint.format_version(full_run / "checkpoints", step) == checkpoint.FORMAT_VERSION == 2
+    w = np.asarray(new["right_arm/ngn"].agent.w)
+    assert w.shape[-2:] == (20, 144) and np.any(w != 0)  # (M, K), and learned
+
+    legacy = tmp_path / "legacy"
+    checkpoint.save(legacy, step, checkpoint._ngn_weights_swapped(new), new_logs, args.run_config())
+    shutil.rmtree(legacy / str(step) / "format")  # what a writer without the format record left
+    checkpoint._write_manifest(legacy / str(step))
+    assert checkpoint.format_version(legacy, step) == 1
+    _, old, _ = checkpoint.restore(legacy, carry, logs, args.run_config(), defaults=cli.checkpoint_defaults)
+    for a, b in zip(jax.tree.leaves(new), jax.tree.leaves(old), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))

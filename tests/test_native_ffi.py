@@ -109,3 +109,28 @@ def test_compiled_step_outlives_its_backend(arm):
     assert alive() is None  # its pools were freed
     out = step(s, ctrl)
     np.testing.assert_array_equal(np.asarray(out.qpos), np.asarray(ref.qpos))
+
+
+def test_polling_threads_change_no_result(arm, monkeypatch):
+    """The pool's waiting threads poll (MUSCLERL_NATIVE_SPIN_US) or block; the numbers are the same either way."""
+    q0, ctrl = _inputs(arm, 6, seed=3)
+    be = NativeBackend(arm.model, impl="ffi", nthread=2)
+    try:
+        native_lib.set_spin(0)
+        blocking = _trace(be, q0, ctrl)
+        native_lib.set_spin(2000)
+        polling = _trace(be, q0, ctrl)
+    finally:
+        native_lib.set_spin(native_lib.spin_microseconds())
+    for x, y in zip(blocking, polling, strict=True):
+        np.testing.assert_array_equal(x, y)
+    with pytest.raises(ValueError, match="spin time must be >= 0"):
+        native_lib.set_spin(-1)
+    for bad in ("-5", "fast", "2.5"):
+        monkeypatch.setenv(native_lib.SPIN_ENV, bad)
+        with pytest.raises(ValueError, match="MUSCLERL_NATIVE_SPIN_US"):
+            native_lib.spin_microseconds()
+    monkeypatch.setenv(native_lib.SPIN_ENV, "0")
+    assert native_lib.spin_microseconds() == 0
+    monkeypatch.delenv(native_lib.SPIN_ENV)
+    assert native_lib.spin_microseconds() == native_lib.DEFAULT_SPIN_US

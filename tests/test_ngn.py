@@ -38,7 +38,8 @@ DONE = np.array([False, True])
 
 
 def tiny_state():
-    return ngn.NGNState(v=jnp.asarray(V0, jnp.float32), w=jnp.asarray(W0, jnp.float32),
+    """W0 is w_im (basis i, muscle m), as the paper writes it; the state stores it muscle-major, (M, K)."""
+    return ngn.NGNState(v=jnp.asarray(V0, jnp.float32), w=jnp.asarray(W0.T, jnp.float32),
                         e=jnp.asarray(E0, jnp.float32))
 
 
@@ -83,9 +84,27 @@ def test_one_step_by_hand(reward_dt, trace):
     dv = 0.3 * (delta[:, None] * e).mean(0)
     dw = 0.11 * np.einsum("e,ek,em->km", delta * sigma, b, n) / 2
     np.testing.assert_allclose(np.asarray(new.v), V0 + dv, rtol=1e-5, atol=1e-7)
-    np.testing.assert_allclose(np.asarray(new.w), W0 + dw, rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(np.asarray(new.w).T, W0 + dw, rtol=1e-5, atol=1e-7)
     np.testing.assert_allclose(np.asarray(new.e[0]), e[0], rtol=1e-5, atol=1e-8)
     np.testing.assert_array_equal(np.asarray(new.e[1]), 0.0)  # done → trace reset after the update
+
+
+@pytest.mark.parametrize("layout", ["shared_grid", "per_joint"])
+def test_handed_features_give_the_same_step(layout):
+    """act(features=b(s)) and update(next_features=b(s')) equal the step that computes the bases itself."""
+    cfg = ngn.NGNConfig(n_muscles=3, n_joints=2, grid=3, layout=layout)
+    k = jax.random.split(jax.random.key(5), 4)
+    obs, nxt = (20.0 * jax.random.normal(kk, (2, 2 * 2 + 2 * 3)) for kk in k[:2])
+    st = ngn.init(cfg, k[2], n_envs=2).replace(w=jax.random.normal(k[3], (3, cfg.n_basis)))
+    args = (jnp.ones(2), nxt, jnp.array([False, True]))
+    a0, aux0 = ngn.act(cfg, st, obs, k[0])
+    a1, aux1 = ngn.act(cfg, st, obs, k[0], features=ngn.features(cfg, obs))
+    np.testing.assert_array_equal(np.asarray(a0), np.asarray(a1))
+    s0, _ = ngn.update(cfg, st, obs, a0, aux0, *args)
+    s1, _ = ngn.update(cfg, st, obs, a1, aux1, *args, next_features=ngn.features(cfg, nxt))
+    for x, y in zip(jax.tree.leaves(s0), jax.tree.leaves(s1), strict=True):
+        np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-6, atol=1e-8)
+    assert not np.allclose(np.asarray(s0.w), np.asarray(st.w))  # the step did learn
 
 
 @pytest.mark.parametrize("layout", ["shared_grid", "per_joint"])
@@ -128,10 +147,10 @@ def test_per_joint_layout():
         obs_j = obs[:, jnp.array([j, 2 + j])]
         np.testing.assert_allclose(b[:, 9 * j : 9 * (j + 1)], np.asarray(ngn.basis(one, obs_j)), rtol=1e-6)
     st = ngn.init(cfg, jax.random.key(0), n_envs=2)
-    assert st.v.shape == (18,) and st.w.shape == (18, 4) and st.e.shape == (2, 18)
+    assert st.v.shape == (18,) and st.w.shape == (4, 18) and st.e.shape == (2, 18)
     action, aux = ngn.act(cfg, st, obs, jax.random.key(1))
     new, _ = ngn.update(cfg, st, obs, action, aux, jnp.ones(2), obs, jnp.zeros(2, bool))
-    assert action.shape == (2, 4) and new.w.shape == (18, 4)
+    assert action.shape == (2, 4) and new.w.shape == (4, 18)
 
 
 def test_act_without_exploration_is_deterministic():

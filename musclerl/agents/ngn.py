@@ -117,7 +117,12 @@ def as_arrays(config: NGNConfig) -> NGNConfig:
 
 @flax.struct.dataclass
 class NGNState:
-    """Learner state: critic weights ``v`` (K,), actor weights ``w`` (K, M), traces ``e`` (E, K)."""
+    """Learner state: critic weights ``v`` (K,), actor weights ``w`` (M, K) (``w[m, i]`` = w_im), traces ``e`` (E, K).
+
+    ``w`` is stored muscle-major, (M, K): the actor's contraction over K and its rank-1 update then run along the
+    longer, contiguous axis (issue 8). Checkpoints written before this layout stored (K, M); :mod:`musclerl.checkpoint`
+    converts them on restore.
+    """
 
     v: jax.Array
     w: jax.Array
@@ -127,13 +132,13 @@ class NGNState:
 def init(config: NGNConfig, key: jax.Array, n_envs: int = 1) -> NGNState:
     """Zero-initialised state (SPEC decision: weights start at 0). ``key`` is unused but kept for API parity.
 
-    Returns NGNState with v (K,), w (K, M), e (n_envs, K), all float32 zeros.
+    Returns NGNState with v (K,), w (M, K), e (n_envs, K), all float32 zeros.
     """
     del key
     k = config.n_basis
     return NGNState(
         v=jnp.zeros((k,), jnp.float32),
-        w=jnp.zeros((k, config.n_muscles), jnp.float32),
+        w=jnp.zeros((config.n_muscles, k), jnp.float32),
         e=jnp.zeros((n_envs, k), jnp.float32),
     )
 
@@ -184,6 +189,16 @@ def basis(config: NGNConfig, obs: jax.Array) -> jax.Array:
     return b.reshape(*lead, -1)
 
 
+def features(config: NGNConfig, obs: jax.Array) -> jax.Array:
+    """What :func:`act` and :func:`update` compute from an observation: the bases b(s), (..., D) → (..., K).
+
+    A trainer that computes them once per state and hands them to both (``features=`` / ``next_features=``)
+    gets the same numbers and a cheaper step: b(s') is b of the next step's s, and XLA then reads b from the
+    loop carry instead of recomputing its softmaxes per actor weight inside the update's loop (issue 8).
+    """
+    return basis(config, obs)
+
+
 def value(config: NGNConfig, state: NGNState, obs: jax.Array) -> jax.Array:
     """Critic V(s) = Σ_i v_i b_i(s). obs (..., D) → (...,)."""
     return basis(config, obs) @ state.v
@@ -191,7 +206,7 @@ def value(config: NGNConfig, state: NGNState, obs: jax.Array) -> jax.Array:
 
 def actor(config: NGNConfig, state: NGNState, obs: jax.Array) -> jax.Array:
     """Actor a_m(s) = Σ_i w_im b_i(s). obs (..., D) → (..., M)."""
-    return basis(config, obs) @ state.w
+    return basis(config, obs) @ state.w.T
 
 
 def draw_noise(config: NGNConfig, key: jax.Array, n_envs: int) -> jax.Array:
@@ -206,7 +221,7 @@ def draw_noise(config: NGNConfig, key: jax.Array, n_envs: int) -> jax.Array:
 
 def act(
     config: NGNConfig, state: NGNState, obs: jax.Array, key: jax.Array, explore: bool | jax.Array = True,
-    noise: jax.Array | None = None,
+    noise: jax.Array | None = None, features: jax.Array | None = None,
 ) -> tuple[jax.Array, dict]:
     """Activation fractions for a batch of envs.
 
@@ -214,14 +229,15 @@ def act(
       obs: (E, D) observations. key: PRNG key. explore: if False the σ(s)·n_m term is zero (and the
         recorded noise is zero, so a following :func:`update` leaves w unchanged); may be traced.
       noise: optional (E, M) :func:`draw_noise` for ``key``, drawn beforehand (then ``key`` is not used).
+      features: optional (E, K) :func:`features` of ``obs``, computed beforehand (not checked).
     Returns:
       action (E, M) in [0, 1] = sig(−A(a_m + σ n_m) − B), and aux dict with ``noise`` (E, M) = n − noise_offset,
       n ~ U(0,1) (zero if not exploring), ``basis`` (E, K), ``value`` (E,) V(s), ``sigma`` (E,) σ(s),
       ``actor`` (E, M) a_m(s).
     """
-    b = basis(config, obs)
+    b = basis(config, obs) if features is None else features
     v = b @ state.v
-    a = b @ state.w
+    a = jnp.einsum("ek,mk->em", b, state.w)
     sigma = exploration_scale(config, v)
     # Without a pre-drawn ``noise``, JAX's own draw (the same numbers): inside a caller's step loop the fused one
     # would be fused into the actor update and recomputed per basis function.
@@ -263,6 +279,7 @@ def update(
     reward: jax.Array,
     next_obs: jax.Array,
     done: jax.Array,
+    next_features: jax.Array | None = None,
 ) -> tuple[NGNState, dict]:
     """One actor–critic learning step from E transitions (s, a, r, s').
 
@@ -271,7 +288,8 @@ def update(
         actor update uses the exploration noise ``aux["noise"]``; kept for API parity with DDPG).
       aux: the dict returned by :func:`act` for ``obs`` with the same config (its ``noise``; its ``basis``, if
         present, is reused as b(s) without being checked).
-      reward: (E,) r(s(t)). done: (E,) bool.
+      reward: (E,) r(s(t)). done: (E,) bool. next_features: optional (E, K) :func:`features` of ``next_obs``,
+        computed beforehand (not checked).
     Order: δ (with the pre-update weights) → trace e ← step(e, b(s)) → v += α_V·mean_E(δ e),
       w += α_a·mean_E(δ σ(s) b(s) ⊗ n) (n as recorded: centred if noise_offset ≠ 0) →
       traces of done envs reset to 0.
@@ -281,13 +299,13 @@ def update(
     del action
     b = aux["basis"] if "basis" in aux else basis(config, obs)  # (E, K), as act computed it for obs
     v_s = b @ state.v
-    v_next = value(config, state, next_obs)
+    v_next = (basis(config, next_obs) if next_features is None else next_features) @ state.v
     delta = td_error(config, reward, v_s, v_next)  # (E,)
     e = trace_step(config, state.e, b)
     n_env = b.shape[0]
     dv = config.alpha_v * jnp.einsum("e,ek->k", delta, e) / n_env
     coef = delta * exploration_scale(config, v_s)  # (E,)
-    dw = config.alpha_a * jnp.einsum("e,ek,em->km", coef, b, aux["noise"]) / n_env
+    dw = config.alpha_a * jnp.einsum("e,ek,em->mk", coef, b, aux["noise"]) / n_env
     e = jnp.where(jnp.asarray(done, bool)[:, None], 0.0, e)
     new = NGNState(v=state.v + dv, w=state.w + dw, e=e)
     return new, {"td_error": delta, "value": v_s}
@@ -303,6 +321,7 @@ __all__ = [
     "centres",
     "draw_noise",
     "exploration_scale",
+    "features",
     "init",
     "log_bases",
     "stack_configs",

@@ -19,6 +19,7 @@
 #include <condition_variable>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <functional>
 #include <map>
@@ -39,6 +40,11 @@ namespace {
 constexpr double kBlowup = 1e10;  // mjMAXVAL
 const int kBad[3] = {mjWARN_BADQPOS, mjWARN_BADQVEL, mjWARN_BADQACC};
 
+// How long a waiting pool thread polls before it blocks (musclerl_set_spin), and a count of the pools' jobs
+// started in this process: a worker stops polling as soon as any other pool starts one, leaving it the core.
+std::atomic<int> g_spin_us{0};
+std::atomic<uint64_t> g_jobs{0};
+
 // A fixed set of worker threads; Run(n, f) calls f(i) for i in [0, n), the caller taking a share.
 class Workers {
  public:
@@ -50,7 +56,7 @@ class Workers {
     {
       std::lock_guard<std::mutex> lk(mu_);
       stop_ = true;
-      ++gen_;
+      gen_.fetch_add(1);
     }
     cv_.notify_all();
     for (auto& th : threads_) th.join();
@@ -64,13 +70,16 @@ class Workers {
       std::lock_guard<std::mutex> lk(mu_);
       job_ = &f;
       n_ = n;
-      pending_ = nthread_ - 1;
-      ++gen_;
+      pending_.store(nthread_ - 1);
+      gen_.fetch_add(1);
     }
+    g_jobs.fetch_add(1, std::memory_order_relaxed);
     cv_.notify_all();
     Chunk(0, f, n);
-    std::unique_lock<std::mutex> lk(mu_);
-    done_.wait(lk, [this] { return pending_ == 0; });
+    if (!Spin([this] { return pending_.load(std::memory_order_acquire) == 0; }, false)) {
+      std::unique_lock<std::mutex> lk(mu_);
+      done_.wait(lk, [this] { return pending_.load() == 0; });
+    }
     job_ = nullptr;
   }
 
@@ -83,10 +92,11 @@ class Workers {
     for (;;) {
       const std::function<void(int)>* job;
       int n;
+      Spin([&] { return gen_.load(std::memory_order_acquire) != seen; }, true);
       {
         std::unique_lock<std::mutex> lk(mu_);
-        cv_.wait(lk, [&] { return gen_ != seen; });
-        seen = gen_;
+        cv_.wait(lk, [&] { return gen_.load() != seen; });
+        seen = gen_.load();
         if (stop_) return;
         job = job_;
         n = n_;
@@ -94,16 +104,35 @@ class Workers {
       Chunk(t, *job, n);
       {
         std::lock_guard<std::mutex> lk(mu_);
-        if (--pending_ == 0) done_.notify_one();
+        if (pending_.fetch_sub(1) == 1) done_.notify_one();
       }
+    }
+  }
+  // Poll ready() for up to g_spin_us microseconds (true once it holds) before the caller blocks: waking a
+  // thread from a condition variable after its core went idle costs tens of microseconds on a virtual
+  // machine, once per control step. An idle worker (yield_to_others) also gives up when another pool starts a
+  // job, since its polling would then take a core from that pool's threads.
+  template <class F>
+  bool Spin(F ready, bool yield_to_others) const {
+    const int us = g_spin_us.load(std::memory_order_relaxed);
+    if (us <= 0) return ready();
+    const uint64_t jobs = g_jobs.load(std::memory_order_relaxed);
+    const auto end = std::chrono::steady_clock::now() + std::chrono::microseconds(us);
+    for (int k = 0;; ++k) {
+      if (ready()) return true;
+      if ((k & 63) == 63 && (std::chrono::steady_clock::now() > end ||
+                             (yield_to_others && g_jobs.load(std::memory_order_relaxed) != jobs)))
+        return false;
     }
   }
   std::vector<std::thread> threads_;
   std::mutex mu_;
   std::condition_variable cv_, done_;
   const std::function<void(int)>* job_ = nullptr;
-  int n_ = 0, pending_ = 0, nthread_ = 1;
-  uint64_t gen_ = 0;
+  int n_ = 0, nthread_ = 1;
+  std::atomic<int> pending_{0};
+  std::atomic<uint64_t> gen_{0};
+
   bool stop_ = false;
 };
 
@@ -333,6 +362,9 @@ void musclerl_release(int64_t key) {
   e->pools.clear();
 }
 
+// How long (microseconds) a waiting pool thread polls before it blocks; 0: block at once.
+void musclerl_set_spin(int microseconds) { g_spin_us.store(microseconds < 0 ? 0 : microseconds); }
+
 // Test hook: pause (print a marker, sleep) at the n-th advancing call in this process; n <= 0: never.
 void musclerl_set_pause(int64_t n, double seconds) {
   g_pause_at = n;
@@ -340,5 +372,5 @@ void musclerl_set_pause(int64_t n, double seconds) {
   g_calls = 0;
 }
 
-int musclerl_abi_version() { return 1; }
+int musclerl_abi_version() { return 2; }
 }

@@ -23,7 +23,9 @@ import threading
 from pathlib import Path
 
 TARGET = "musclerl_native_step"
-ABI_VERSION = 1
+ABI_VERSION = 2
+SPIN_ENV = "MUSCLERL_NATIVE_SPIN_US"
+DEFAULT_SPIN_US = 250
 SOURCE = Path(__file__).with_name("native_ffi.cc")
 
 _lock = threading.Lock()
@@ -95,9 +97,36 @@ def library_path() -> Path:
     return out
 
 
+def spin_microseconds() -> int:
+    """How long (µs) the handler's waiting threads poll before they block: ``$MUSCLERL_NATIVE_SPIN_US`` or 250.
+
+    Polling spares the wake-up of a blocked thread once per control step (the learner's work between two physics
+    calls is long enough for an idle core to sleep). 0 turns it off, e.g. where cores are shared with other jobs.
+    Raises ValueError, naming the variable, for a value that is not a non-negative integer.
+    """
+    raw = os.environ.get(SPIN_ENV)
+    if raw is None or raw.strip() == "":
+        return DEFAULT_SPIN_US
+    try:
+        us = int(raw)
+    except ValueError:
+        us = -1
+    if us < 0:
+        raise ValueError(f"{SPIN_ENV}={raw!r}: expected a non-negative whole number of microseconds")
+    return us
+
+
+def set_spin(microseconds: int) -> None:
+    """Set the handler's polling time (µs; see :func:`spin_microseconds`) for this process from now on."""
+    if int(microseconds) < 0:
+        raise ValueError(f"spin time must be >= 0 microseconds, got {microseconds}")
+    load().musclerl_set_spin(int(microseconds))
+
+
 def load() -> ctypes.CDLL:
     """The loaded handler library, built and registered with XLA on first call (thread-safe)."""
     global _lib, _error
+    spin = spin_microseconds()
     with _lock:
         if _lib is not None:
             return _lib
@@ -112,6 +141,8 @@ def load() -> ctypes.CDLL:
             lib.musclerl_register.argtypes = [ctypes.c_int64, ctypes.c_void_p, ctypes.c_int, ctypes.c_int]
             lib.musclerl_release.argtypes = [ctypes.c_int64]
             lib.musclerl_set_pause.argtypes = [ctypes.c_int64, ctypes.c_double]
+            lib.musclerl_set_spin.argtypes = [ctypes.c_int]
+            lib.musclerl_set_spin(spin)
             jax.ffi.register_ffi_target(TARGET, jax.ffi.pycapsule(lib.MusclerlStep), platform="cpu")
         except (NativeLibError, OSError) as exc:
             _error = str(exc)
