@@ -110,8 +110,9 @@ class Workers {
   }
   // Poll ready() for up to g_spin_us microseconds (true once it holds) before the caller blocks: waking a
   // thread from a condition variable after its core went idle costs tens of microseconds on a virtual
-  // machine, once per control step. An idle worker (yield_to_others) also gives up when another pool starts a
-  // job, since its polling would then take a core from that pool's threads.
+  // machine, once per control step. Each poll yields the core to any other runnable thread (XLA runs
+  // independent groups' loops at the same time), and an idle worker (yield_to_others) gives up as soon as
+  // another pool starts a job.
   template <class F>
   bool Spin(F ready, bool yield_to_others) const {
     const int us = g_spin_us.load(std::memory_order_relaxed);
@@ -120,7 +121,8 @@ class Workers {
     const auto end = std::chrono::steady_clock::now() + std::chrono::microseconds(us);
     for (int k = 0;; ++k) {
       if (ready()) return true;
-      if ((k & 63) == 63 && (std::chrono::steady_clock::now() > end ||
+      std::this_thread::yield();
+      if ((k & 15) == 15 && (std::chrono::steady_clock::now() > end ||
                              (yield_to_others && g_jobs.load(std::memory_order_relaxed) != jobs)))
         return false;
     }
