@@ -19,3 +19,13 @@ def machine() -> str:
     except OSError:
         pass
     return f"{name}, {os.cpu_count()} cores"
+
+
+def write_results(path, results: list) -> None:
+    """Write ``{"machine": machine(), "results": results}`` as JSON to ``path`` (a Path; None: nothing)."""
+    import json
+
+    if path is None:
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"machine": machine(), "results": results}, indent=1))

@@ -135,7 +135,7 @@ def main(argv=None) -> int:
         print("error: --rounds must be >= 1", file=sys.stderr)
         return 2
     enable_compilation_cache()
-    from common import machine
+    from common import write_results
 
     results = []
     for limb in a.limbs:
@@ -153,9 +153,7 @@ def main(argv=None) -> int:
                      f"{100 * r['xla_us_per_step_median'] / r['bare_us_per_step']:+.0f} % if additive (minima: "
                      f"{100 * r['xla_us_per_step_min'] / r['bare_us_per_step_min']:+.0f} %)")
         print(line, flush=True)
-    if a.out:
-        a.out.parent.mkdir(parents=True, exist_ok=True)
-        a.out.write_text(json.dumps({"machine": machine(), "results": results}, indent=1))
+    write_results(a.out, results)
     return 0
 
 

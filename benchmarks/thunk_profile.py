@@ -110,7 +110,7 @@ def main(argv=None) -> int:
         print("error: --learners and --repeats must be >= 1 and --top >= 0", file=sys.stderr)
         return 2
     enable_compilation_cache()
-    from common import machine
+    from common import write_results
 
     results = []
     for limb in a.limbs:
@@ -126,9 +126,7 @@ def main(argv=None) -> int:
                       f"per control step ({r['thunks_per_step']:.1f} thunks)", flush=True)
                 for n, t in list((k, v) for k, v in r["by_name"].items() if not k.startswith("ffi_call"))[:a.top]:
                     print(f"    {t:8.1f} µs  {n}")
-    if a.out:
-        a.out.parent.mkdir(parents=True, exist_ok=True)
-        a.out.write_text(json.dumps({"machine": machine(), "results": results}, indent=1))
+    write_results(a.out, results)
     return 0
 
 
