@@ -19,7 +19,6 @@
 #include <condition_variable>
 #include <cstdint>
 #include <cstdio>
-#include <cstdlib>
 #include <cstring>
 #include <functional>
 #include <map>
@@ -134,7 +133,6 @@ class Workers {
   int n_ = 0, nthread_ = 1;
   std::atomic<int> pending_{0};
   std::atomic<uint64_t> gen_{0};
-
   bool stop_ = false;
 };
 
