@@ -17,6 +17,7 @@ Run it in two checkouts, one after the other, to compare code versions on the sa
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 import time
@@ -52,17 +53,16 @@ def _train_graph(limb: str):
     return compiled, carry, sw.groups[0].env
 
 
-def measure(limb: str, rounds: int) -> dict:
-    """Paired bare/train seconds per trial for ``limb``; see the module docstring."""
+def bare_graph(limb: str, n_envs: int, steps: int):
+    """The compiled bare native-physics rollout of ``n_envs`` environments over ``steps`` control steps, at constant
+    excitation (``throughput.inputs``), and its arguments: ``(compiled, (state, ctrl))``, already run once."""
     import jax
     import jax.numpy as jnp
     import throughput
 
     lb = throughput.make_train_limb(limb, "native")
     be = throughput.backend_for(lb, "native")
-    qpos, ctrl = throughput.inputs(lb, LEARNERS)
-    train, carry, env = _train_graph(limb)
-    steps = env.trial_steps
+    qpos, ctrl = throughput.inputs(lb, n_envs)
 
     def rollout(s, u):
         return jax.lax.scan(lambda s, _: (be.step(s, u), None), s, None, length=steps)[0]
@@ -70,6 +70,14 @@ def measure(limb: str, rounds: int) -> dict:
     st, u = be.init(jnp.asarray(qpos)), jnp.asarray(ctrl)
     bare = jax.jit(rollout).lower(st, u).compile()
     jax.block_until_ready(bare(st, u))
+    return bare, (st, u)
+
+
+def measure(limb: str, rounds: int) -> dict:
+    """Paired bare/train seconds per trial for ``limb``; see the module docstring."""
+    train, carry, env = _train_graph(limb)
+    steps = env.trial_steps
+    bare, (st, u) = bare_graph(limb, LEARNERS, steps)
     tb, tt = [], []
     for _ in range(rounds):
         tb.append(_timed(bare, st, u))
@@ -109,16 +117,23 @@ class NoCostPhysics:
         return PhysState(qpos=s.qpos + dq, qvel=100.0 * dq, act=ctrl, length=s.length + 1e-4 * ctrl, time=s.time + 0.01)
 
 
-def measure_no_physics(limb: str, repeats: int = 9) -> dict:
-    """The training graph's XLA work alone (environment + learner), µs per control step (min and median)."""
+@contextlib.contextmanager
+def no_cost_physics():
+    """Within the block, sweeps built by ``musclerl.sweep`` step :class:`NoCostPhysics` instead of their backend."""
     import musclerl.sweep as sweep_mod
 
     real = sweep_mod.make_backend
     sweep_mod.make_backend = lambda lb, backend: NoCostPhysics(lb.model)
     try:
-        train, carry, env = _train_graph(limb)
+        yield
     finally:
         sweep_mod.make_backend = real
+
+
+def measure_no_physics(limb: str, repeats: int = 9) -> dict:
+    """The training graph's XLA work alone (environment + learner), µs per control step (min and median)."""
+    with no_cost_physics():
+        train, carry, env = _train_graph(limb)
     secs = [_timed(train, carry, 0) for _ in range(repeats)]
     return {"xla_us_per_step_min": min(secs) / env.trial_steps * 1e6,
             "xla_us_per_step_median": float(np.median(secs)) / env.trial_steps * 1e6}

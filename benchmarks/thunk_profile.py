@@ -25,6 +25,7 @@ os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_cpu_enable_
 
 import argparse  # noqa: E402
 import collections  # noqa: E402
+import contextlib  # noqa: E402
 import gzip  # noqa: E402
 import json  # noqa: E402
 import sys  # noqa: E402
@@ -66,34 +67,19 @@ def thunk_times(fn, args, repeats: int, steps: int) -> dict:
 def _graphs(limb: str, algorithm: str, learners: int, no_physics: bool):
     import e2e
     import jax
-    import jax.numpy as jnp
     import ngn_overhead
-    import throughput
-
-    import musclerl.sweep as sweep_mod
 
     phase = e2e.phases(algorithm)[-1]
-    real = sweep_mod.make_backend
-    if no_physics:
-        sweep_mod.make_backend = lambda lb, backend: ngn_overhead.NoCostPhysics(lb.model)
-    try:
+    with ngn_overhead.no_cost_physics() if no_physics else contextlib.nullcontext():
         sw = e2e.make_sweep(limb, algorithm, "native", learners, 1, phase)
         carry = sw.init()
         train = sw.run.lower(carry, 0, 1).compile()
-    finally:
-        sweep_mod.make_backend = real
     jax.block_until_ready(train(carry, 0))
     steps = sw.groups[0].env.trial_steps
     if no_physics:
         return {"train, no-cost physics": (train, (carry, 0))}, steps
-    lb = throughput.make_train_limb(limb, "native")
-    be = throughput.backend_for(lb, "native")
-    qpos, ctrl = throughput.inputs(lb, learners)
-    st, u = be.init(jnp.asarray(qpos)), jnp.asarray(ctrl)
-    bare = jax.jit(lambda s, u: jax.lax.scan(lambda s, _: (be.step(s, u), None), s, None, length=steps)[0])
-    bare = bare.lower(st, u).compile()
-    jax.block_until_ready(bare(st, u))
-    return {"bare physics": (bare, (st, u)), "train": (train, (carry, 0))}, steps
+    bare, args = ngn_overhead.bare_graph(limb, learners, steps)
+    return {"bare physics": (bare, args), "train": (train, (carry, 0))}, steps
 
 
 def main(argv=None) -> int:
